@@ -1,0 +1,28 @@
+# The paper's cell (Section V-B): UR10 (CB3), 2x4-pin IC socket (0.6 mm pins) into
+# 1.0 mm through holes, camera localization sigma 0.1 mm, pins bent with p = 1/8.
+# Every field not given here takes its default from drake_insert/scenario.py.
+random_seed: 0
+plant:
+  time_step: 0.001
+  discrete_contact_approximation: lagged
+  contact_model: hydroelastic_with_fallback
+component:
+  rows: 2
+  columns: 4
+  pitch_along_row_m: 0.00254
+  pitch_across_rows_m: 0.00762
+  pin_diameter_m: 0.0006
+  pin_length_m: 0.003
+board:
+  hole_diameter_m: 0.001
+  thickness_m: 0.0016
+  position_m: [0.65, 0.20, 0.10]
+defects:
+  p_bend: 0.125
+  rho_max_m: 0.0003
+perception:
+  sigma_x_m: 0.0001
+  sigma_y_m: 0.0001
+driver:
+  rate_hz: 125.0
+  latency_s: 0.008

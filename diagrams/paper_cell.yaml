@@ -3,7 +3,7 @@
 # Every field not given here takes its default from drake_insert/scenario.py.
 random_seed: 0
 plant:
-  time_step: 0.001
+  time_step: 0.002
   discrete_contact_approximation: lagged
   contact_model: hydroelastic_with_fallback
 component:

@@ -253,22 +253,31 @@ def board_boxes(component: ComponentSpec, board: BoardSpec) -> list[tuple[np.nda
     return boxes
 
 
-def BoardSdf(component: ComponentSpec, board: BoardSpec, contact: ContactProperties, hydroelastic: bool) -> str:
-    """The board as a rigid, welded model whose frame is B (hole-grid centre, top surface)."""
-    props = _contact_properties_xml(contact, hydroelastic, compliant_resolution=None)
-    parts = []
-    for k, (centre, size, yaw) in enumerate(board_boxes(component, board)):
-        pose = f"<pose>{centre[0]:.12g} {centre[1]:.12g} {centre[2]:.12g} 0 0 {yaw:.12g}</pose>"
-        box = f"<geometry><box><size>{size[0]:.12g} {size[1]:.12g} {size[2]:.12g}</size></box></geometry>"
-        parts.append(
-            f'<visual name="board_visual{k}">{pose}{box}<material><diffuse>0.1 0.45 0.2 1</diffuse></material></visual>'
-            f'<collision name="board{k}">{pose}{box}{props}</collision>'
-        )
-    return (
-        '<?xml version="1.0"?><sdf version="1.9"><model name="board"><link name="board">'
-        "<inertial><mass>0.05</mass><inertia><ixx>1e-5</ixx><iyy>1e-5</iyy><izz>1e-5</izz>"
-        f"<ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>{''.join(parts)}</link></model></sdf>"
+def AddBoard(plant, component: ComponentSpec, board: BoardSpec, X_WB, contact: ContactProperties, hydroelastic: bool) -> list:
+    """Registers the board's boxes as rigid geometry anchored to the world at X_WB (anchored
+    geometry is never re-posed, which keeps a step cheap with ~150 boxes); returns their ids."""
+    from pydrake.geometry import AddContactMaterial, AddRigidHydroelasticProperties, Box, ProximityProperties
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from pydrake.multibody.plant import CoulombFriction
+
+    properties = ProximityProperties()
+    friction = CoulombFriction(contact.friction_coefficient, contact.friction_coefficient)
+    AddContactMaterial(
+        dissipation=contact.hunt_crossley_dissipation_s_m,
+        point_stiffness=contact.point_stiffness_N_m,
+        friction=friction,
+        properties=properties,
     )
+    if hydroelastic:
+        AddRigidHydroelasticProperties(properties)
+    world = plant.world_body()
+    ids = []
+    for k, (centre, size, yaw) in enumerate(board_boxes(component, board)):
+        X_WG = X_WB.multiply(RigidTransform(RollPitchYaw(0.0, 0.0, yaw), centre))
+        shape = Box(*size)
+        ids.append(plant.RegisterCollisionGeometry(world, X_WG, shape, f"board{k}", properties))
+        plant.RegisterVisualGeometry(world, X_WG, shape, f"board_visual{k}", np.array([0.1, 0.45, 0.2, 1.0]))
+    return ids
 
 
 def _contact_properties_xml(contact: ContactProperties, hydroelastic: bool, compliant_resolution: float | None) -> str:

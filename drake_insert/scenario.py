@@ -51,7 +51,7 @@ class SimDriverConfig:
 class FtSensorConfig:
     """F/T sensor: tared wrench at the sensor weld, with optional bias and noise."""
 
-    rate_hz: float = 1000.0
+    rate_hz: float = 500.0
     bias_N: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     noise_std_N: float = 0.0
     # Dropout: probability that a sample repeats the previous (stale) reading.
@@ -78,7 +78,7 @@ class Scenario:
     random_seed: int = 0
     plant: MultibodyPlantConfig = field(
         default_factory=lambda: MultibodyPlantConfig(
-            time_step=0.001,
+            time_step=0.002,
             discrete_contact_approximation="lagged",
             contact_model="hydroelastic_with_fallback",
         )

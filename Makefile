@@ -1,0 +1,31 @@
+# Two commands set everything up on a fresh machine (see README.md):
+#   make demo   install into .venv and run the default simulation
+#   make test   install into .venv (with test extras) and run the test suite
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test install bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e '.[test,plots]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: install
+	$(BIN)/drake-insert simulate --report out/demo_report.json
+
+test: install
+	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+bench: install
+	$(BIN)/drake-insert bench --json out/bench.json
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

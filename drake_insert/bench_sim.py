@@ -1,0 +1,89 @@
+"""Real-time factor of the simulated station: free-space motion and an 8-pin press on the
+board surface, with hydroelastic and with point contact (`drake-insert bench --only sim`)."""
+
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from drake_insert.arm import MakeArmPlant
+from drake_insert.scenario import ApplyOverride, LoadScenario, Scenario, ScenarioFromDict
+from drake_insert.scripted import StraightLineTrajectory
+from drake_insert.station import ComputeCellPoses, MakeStation, SampleComponentInstance
+
+
+def _nominal_scenario(base: Scenario, contact_model: str, overrides=()) -> Scenario:
+    from pydrake.common.yaml import yaml_dump_typed
+    import yaml
+
+    data = yaml.safe_load(yaml_dump_typed(base))
+    for item in (
+        f"plant.contact_model={contact_model}",
+        "instance.sample_defects=false",
+        "instance.sample_perception_error=false",
+        *overrides,
+    ):
+        ApplyOverride(data, item)
+    return ScenarioFromDict(data)
+
+
+def FreeMotionCase(scenario: Scenario, duration_s: float = 5.0):
+    """The socket moving back and forth 5 cm above the board, for duration_s."""
+    arm_plant, _ = MakeArmPlant(scenario.component)
+    poses = ComputeCellPoses(scenario, SampleComponentInstance(scenario), arm_plant)
+    a = poses.p_WS_start_m + [0.0, 0.0, 0.03]
+    b = a + [0.05, -0.05, 0.02]
+    traj = StraightLineTrajectory(arm_plant, poses.R_WS, [poses.p_WS_start_m, a, b, a, b, a], 0.1, poses.q_start, knot_spacing_m=0.005)
+    return traj, duration_s, 0.0
+
+
+def PressCase(scenario: Scenario, duration_s: float = 2.0, press_depth_m: float = 0.001):
+    """All pins on the solid board surface (offset half the row spacing, so every pin lands
+    between or beside the hole rows), pressed press_depth_m below the surface by the
+    position controller, for duration_s.
+
+    Returns (trajectory, total sim time, start of the timed contact phase)."""
+    arm_plant, _ = MakeArmPlant(scenario.component)
+    poses = ComputeCellPoses(scenario, SampleComponentInstance(scenario), arm_plant)
+    offset = np.array([0.0, 0.5 * scenario.component.pitch_across_rows_m, 0.0])
+    surface = poses.X_WB_perceived.translation() + offset
+    above = surface + [0.0, 0.0, 0.0005]
+    traj = StraightLineTrajectory(
+        arm_plant, poses.R_WS, [poses.p_WS_start_m, above, surface - [0.0, 0.0, press_depth_m]], 0.02, poses.q_start
+    )
+    contact_start = traj.end_time() - 0.1
+    return traj, contact_start + duration_s, contact_start
+
+
+def MeasureRtf(scenario: Scenario, case, repeats: int = 3) -> dict:
+    """Median real-time factor of the timed phase of a case over `repeats` fresh simulations."""
+    rtfs, peak_forces = [], []
+    for _ in range(repeats):
+        diagram, _ = MakeStation(scenario)
+        traj, end_s, timed_from_s = case(scenario)
+        simulator = Simulator(diagram)
+        context = simulator.get_mutable_context()
+        diagram.GetInputPort("joint_trajectory").FixValue(context, traj)
+        diagram.GetInputPort("tare_request").FixValue(context, [0.0])
+        simulator.Initialize()
+        simulator.AdvanceTo(timed_from_s)
+        start = time.perf_counter()
+        simulator.AdvanceTo(end_s)
+        rtfs.append((end_s - timed_from_s) / (time.perf_counter() - start))
+        peak_forces.append(float(np.linalg.norm(diagram.GetOutputPort("contact_force_W").Eval(context))))
+    return {"rtf_median": float(np.median(rtfs)), "rtf_all": rtfs, "final_contact_force_N": float(np.median(peak_forces))}
+
+
+def BenchSim(scenario: Scenario | None = None, repeats: int = 3) -> dict:
+    """The four real-time factors of issue #2, measured side by side in one run."""
+    base = scenario or LoadScenario()
+    out = {}
+    for model, key in (("hydroelastic_with_fallback", "hydroelastic"), ("point", "point")):
+        s = _nominal_scenario(base, model)
+        free = MeasureRtf(s, FreeMotionCase, repeats)
+        press = MeasureRtf(s, PressCase, repeats)
+        out[f"rtf_free_motion_{key}"] = free["rtf_median"]
+        out[f"rtf_contact_{key}"] = press["rtf_median"]
+        out[f"press_force_N_{key}"] = press["final_contact_force_N"]
+    out["repeats"] = repeats
+    return out

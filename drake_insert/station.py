@@ -1,0 +1,197 @@
+"""The insertion cell as a Diagram with named ports, simulated or (later) on hardware.
+
+Exported ports, identical for every station:
+  inputs   joint_trajectory      abstract PiecewisePolynomial of the 6 UR10 joints (absolute time)
+           tare_request          1-vector counter; each change zeroes the F/T sensor
+  outputs  measured_joint_state  12-vector (q, q̇) of the UR10
+           tool_pose             abstract RigidTransform X_WS of the socket frame S
+           tared_wrench          6-vector [f; τ] on the tool from the environment, sensor frame
+           contact_force_W       3-vector ground-truth pin–board contact force (simulation)
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
+from pydrake.solvers import Solve
+from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+
+from drake_insert.arm import FT_SENSOR_WELD, SOCKET_FRAME, AddArmWithTool, MakeArmPlant
+from drake_insert.components import ComponentInstance, sample_instance
+from drake_insert.models import AddBoard
+from drake_insert.scenario import Scenario, ScenarioError
+from drake_insert.systems.ft_sensor import ContactForceMonitor, FtSensor, FtSensorModel
+from drake_insert.systems.sim_ur_driver import SimUrDriver
+
+
+@dataclass
+class CellPoses:
+    """The poses that a controller knows (perceived) and the ones the simulator uses (true)."""
+
+    X_WB_true: RigidTransform
+    X_WB_perceived: RigidTransform
+    R_WS: RotationMatrix  # socket orientation for insertion: aligned with the board
+    p_WS_insert_m: np.ndarray  # nominal insertion pose x* at the perceived board
+    p_WS_start_m: np.ndarray  # where the arm starts, above the perceived board
+    q_start: np.ndarray
+
+
+def SampleComponentInstance(scenario: Scenario, seed: int | None = None) -> ComponentInstance:
+    """The episode's socket and perception error, reproducible from the seed."""
+    rng = np.random.default_rng(scenario.random_seed if seed is None else seed)
+    return sample_instance(scenario.component, scenario.defects, scenario.perception, scenario.instance, rng)
+
+
+def ComputeCellPoses(scenario: Scenario, instance: ComponentInstance, arm_plant: MultibodyPlant | None = None) -> CellPoses:
+    """True and perceived board poses, the nominal insertion pose and the start configuration
+    (IK above the perceived board). Raises ScenarioError if the arm cannot reach it."""
+    board = scenario.board
+    X_WB_true = board.X_WB()
+    R_WB = X_WB_true.rotation()
+    e_W = R_WB.multiply(np.array([*instance.perception_error_m, 0.0]))
+    X_WB_perceived = RigidTransform(R_WB, X_WB_true.translation() + e_W)
+    p_insert = X_WB_perceived.multiply(np.array([0.0, 0.0, -scenario.task.insertion_depth_m]))
+    p_start = X_WB_perceived.multiply(np.array([0.0, 0.0, scenario.task.start_height_above_board_m]))
+    if arm_plant is None:
+        arm_plant, _ = MakeArmPlant(scenario.component)
+    q_start = SolveToolIk(arm_plant, R_WB, p_start, np.array(scenario.task.seed_joint_positions_rad))
+    if q_start is None:
+        raise ScenarioError(
+            f"board.position_m: {list(board.position_m)} cannot be reached by the UR10 with the socket "
+            "pointing down; expected a board within the arm's workspace (about 0.3-1.2 m from the base)"
+        )
+    return CellPoses(X_WB_true, X_WB_perceived, R_WB, p_insert, p_start, q_start)
+
+
+def SolveToolIk(plant: MultibodyPlant, R_WS: RotationMatrix, p_WS: np.ndarray, q_seed: np.ndarray, tolerance_m: float = 1e-9):
+    """Joint angles that put the socket frame at (R_WS, p_WS), near q_seed; None if none."""
+    context = plant.CreateDefaultContext()
+    ik = InverseKinematics(plant, context)
+    frame = plant.GetFrameByName(SOCKET_FRAME)
+    ik.AddPositionConstraint(frame, np.zeros(3), plant.world_frame(), p_WS - tolerance_m, p_WS + tolerance_m)
+    ik.AddOrientationConstraint(frame, RotationMatrix(), plant.world_frame(), R_WS, 1e-9)
+    ik.prog().AddQuadraticErrorCost(np.eye(6), q_seed, ik.q())
+    ik.prog().SetInitialGuess(ik.q(), q_seed)
+    result = Solve(ik.prog())
+    return result.GetSolution(ik.q()) if result.is_success() else None
+
+
+class ToolPose(LeafSystem):
+    """Forward kinematics of the measured joint state: X_WS of the socket frame."""
+
+    def __init__(self, arm_plant: MultibodyPlant):
+        super().__init__()
+        self._plant = arm_plant
+        self._context = arm_plant.CreateDefaultContext()
+        self._frame = arm_plant.GetFrameByName(SOCKET_FRAME)
+        self.DeclareVectorInputPort("measured_joint_state", 12)
+        self.DeclareAbstractOutputPort("tool_pose", lambda: AbstractValue.Make(RigidTransform()), self._calc)
+
+    def _calc(self, context, output):
+        self._plant.SetPositions(self._context, self.get_input_port(0).Eval(context)[:6])
+        output.set_value(self._frame.CalcPoseInWorld(self._context))
+
+
+def MakeStation(
+    scenario: Scenario,
+    meshcat: Meshcat | None = None,
+    hardware: bool = False,
+    instance: ComponentInstance | None = None,
+) -> tuple[Diagram, CellPoses]:
+    """Builds the station diagram for the scenario (simulation unless hardware=True) and
+    returns it with the cell's poses."""
+    if hardware:
+        from drake_insert.hardware_station import MakeHardwareStation
+
+        return MakeHardwareStation(scenario, meshcat)
+    instance = instance or SampleComponentInstance(scenario)
+    arm_plant, _ = MakeArmPlant(scenario.component)
+    poses = ComputeCellPoses(scenario, instance, arm_plant)
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
+    hydroelastic = scenario.plant.contact_model != "point"
+    arm = AddArmWithTool(plant, scenario.component, instance, scenario.contact, hydroelastic)
+    board_geometries = AddBoard(
+        plant, scenario.component, scenario.board, poses.X_WB_true, scenario.contact, hydroelastic
+    )
+    plant.Finalize()
+    plant.SetDefaultPositions(arm.ur10, poses.q_start)
+    _ExcludeCollisionsWithinArm(plant, scene_graph, arm, board_geometries)
+
+    controller = builder.AddNamedSystem(
+        "controller",
+        InverseDynamicsController(
+            arm_plant,
+            kp=np.full(6, scenario.driver.kp_per_s2),
+            ki=np.zeros(6),
+            kd=np.full(6, scenario.driver.kd_per_s),
+            has_reference_acceleration=True,
+        ),
+    )
+    driver = builder.AddNamedSystem(
+        "driver", SimUrDriver(poses.q_start, scenario.driver.rate_hz, scenario.driver.latency_s)
+    )
+    builder.Connect(plant.get_state_output_port(arm.ur10), controller.get_input_port_estimated_state())
+    builder.Connect(driver.GetOutputPort("desired_state"), controller.get_input_port_desired_state())
+    builder.Connect(driver.GetOutputPort("desired_acceleration"), controller.get_input_port_desired_acceleration())
+    builder.Connect(controller.get_output_port_control(), plant.get_actuation_input_port(arm.ur10))
+
+    ft = scenario.ft_sensor
+    sensor = builder.AddNamedSystem(
+        "ft_sensor",
+        FtSensor(
+            plant,
+            plant.GetJointByName(FT_SENSOR_WELD, arm.tool).index(),
+            FtSensorModel(np.asarray(ft.bias_N, float), ft.noise_std_N, ft.dropout_probability, scenario.random_seed),
+            ft.rate_hz,
+        ),
+    )
+    builder.Connect(plant.get_reaction_forces_output_port(), sensor.GetInputPort("reaction_forces"))
+    monitor = builder.AddNamedSystem(
+        "contact_monitor",
+        ContactForceMonitor(plant, plant.GetBodyByName("socket", arm.socket), board_geometries),
+    )
+    builder.Connect(plant.get_contact_results_output_port(), monitor.get_input_port(0))
+    tool_pose = builder.AddNamedSystem("tool_pose", ToolPose(arm_plant))
+    builder.Connect(plant.get_state_output_port(arm.ur10), tool_pose.get_input_port(0))
+
+    builder.ExportInput(driver.GetInputPort("joint_trajectory"), "joint_trajectory")
+    builder.ExportInput(sensor.GetInputPort("tare_request"), "tare_request")
+    builder.ExportOutput(plant.get_state_output_port(arm.ur10), "measured_joint_state")
+    builder.ExportOutput(tool_pose.get_output_port(0), "tool_pose")
+    builder.ExportOutput(sensor.GetOutputPort("tared_wrench"), "tared_wrench")
+    builder.ExportOutput(monitor.get_output_port(0), "contact_force_W")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+        ContactVisualizer.AddToBuilder(
+            builder, plant, meshcat, ContactVisualizerParams(newtons_per_meter=200.0, force_threshold=0.05)
+        )
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return diagram, poses
+
+
+def _ExcludeCollisionsWithinArm(plant, scene_graph, arm, board_geometries) -> None:
+    """The arm, tool and socket never collide with each other (the socket is held), and only
+    the pins touch the board: the arm's own geometry stays centimetres above it in every
+    insertion, and checking it against the board's boxes would cost most of a step."""
+
+    def geometries(instances):
+        found = GeometrySet()
+        for instance in instances:
+            for i in plant.GetBodyIndices(instance):
+                found.Add(plant.GetCollisionGeometriesForBody(plant.get_body(i)))
+        return found
+
+    manager = scene_graph.collision_filter_manager()
+    manager.Apply(CollisionFilterDeclaration().ExcludeWithin(geometries([arm.ur10, arm.tool, arm.socket])))
+    manager.Apply(CollisionFilterDeclaration().ExcludeBetween(geometries([arm.ur10, arm.tool]), GeometrySet(board_geometries)))

@@ -1,0 +1,129 @@
+"""F/T sensor from the reaction force of the weld between the sensor body and the gripper,
+and the ground-truth pin–board contact force from the contact results.
+
+Output convention (as a UR/ur_rtde wrench): [fx, fy, fz, tx, ty, tz] in N and N·m, the
+wrench that the environment applies to the tool, expressed in the sensor frame (the
+weld's child frame), tared. Taring subtracts the reading at start and at every change of
+the `tare_request` counter, which removes the tool's weight as a real sensor is zeroed.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import ContactResults, MultibodyPlant
+from pydrake.multibody.math import SpatialForce
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+
+@dataclass
+class FtSensorModel:
+    """What a sample of the sensor looks like: bias, white noise and dropout (a stale sample)."""
+
+    bias_N: np.ndarray
+    noise_std_N: float
+    dropout_probability: float
+    seed: int
+
+    def corrupt(self, tared: np.ndarray, previous: np.ndarray, tick: int) -> np.ndarray:
+        """A reading from the true tared wrench; deterministic in (seed, tick)."""
+        if self.noise_std_N == 0.0 and self.dropout_probability == 0.0:
+            return tared + np.concatenate([self.bias_N, np.zeros(3)])
+        rng = np.random.default_rng([self.seed, tick])
+        if rng.random() < self.dropout_probability:
+            return previous
+        noise = np.concatenate([rng.standard_normal(3) * self.noise_std_N, np.zeros(3)])
+        return tared + np.concatenate([self.bias_N, np.zeros(3)]) + noise
+
+
+def WrenchFromReaction(F_CJc_Jc: SpatialForce) -> np.ndarray:
+    """[f; tau] of the wrench on the tool from the environment, given the reaction force the
+    sensor applies to the tool (child C) at the weld frame Jc: the two are opposite."""
+    return -np.concatenate([F_CJc_Jc.translational(), F_CJc_Jc.rotational()])
+
+
+class FtSensor(LeafSystem):
+    """Samples the weld's reaction force at `rate_hz` into discrete state, tares it, and
+    outputs `tared_wrench`; `raw_wrench` is the untared reading (tool weight included)."""
+
+    def __init__(self, plant: MultibodyPlant, weld_joint_index, model: FtSensorModel, rate_hz: float = 1000.0):
+        super().__init__()
+        self._joint = int(weld_joint_index)
+        self._model = model
+        self.DeclareAbstractInputPort("reaction_forces", AbstractValue.Make([SpatialForce()] * plant.num_joints()))
+        self.DeclareVectorInputPort("tare_request", 1)
+        # State: [tick, tare counter, tare offset (6), raw (6), reading (6)].
+        self._state = self.DeclareDiscreteState(np.zeros(2 + 18))
+        self.DeclarePeriodicDiscreteUpdateEvent(1.0 / rate_hz, 0.0, self._sample)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclareVectorOutputPort("tared_wrench", 6, self._calc_reading, {self.all_state_ticket()})
+        self.DeclareVectorOutputPort("raw_wrench", 6, self._calc_raw, {self.all_state_ticket()})
+
+    def _raw(self, context) -> np.ndarray:
+        return WrenchFromReaction(self.get_input_port(0).Eval(context)[self._joint])
+
+    def _tare_counter(self, context) -> float:
+        port = self.get_input_port(1)
+        return float(port.Eval(context)[0]) if port.HasValue(context) else 0.0
+
+    def _initialize(self, context, discrete_state):
+        # The plant's sampled reaction forces are only valid after its first step, so the
+        # start-up tare is pending (counter NaN) until the first sample after t = 0.
+        x = np.concatenate([[0.0, np.nan], np.zeros(12), self._model.corrupt(np.zeros(6), np.zeros(6), 0)])
+        discrete_state.get_mutable_vector().SetFromVector(x)
+
+    def _sample(self, context, discrete_state):
+        x = context.get_discrete_state_vector().get_value()
+        tick, counter, offset, reading = int(x[0]) + 1, x[1], x[2:8], x[14:20]
+        raw = self._raw(context)
+        if np.isnan(counter) and context.get_time() == 0.0:
+            return  # no valid reaction force yet: the reading stays zero until the start-up tare
+        requested = self._tare_counter(context)
+        if requested != counter:  # NaN != anything: the start-up tare
+            counter, offset = requested, raw
+        reading = self._model.corrupt(raw - offset, reading, tick)
+        discrete_state.get_mutable_vector().SetFromVector(np.concatenate([[tick, counter], offset, raw, reading]))
+
+    def _calc_reading(self, context, output: BasicVector):
+        output.SetFromVector(context.get_discrete_state_vector().get_value()[14:20])
+
+    def _calc_raw(self, context, output: BasicVector):
+        output.SetFromVector(context.get_discrete_state_vector().get_value()[8:14])
+
+
+class ContactForceMonitor(LeafSystem):
+    """Ground truth for metrics: the total contact force on the socket from the board, in
+    world (N), from the plant's contact results (hydroelastic or point)."""
+
+    def __init__(self, plant: MultibodyPlant, socket_body, board_geometries):
+        super().__init__()
+        # The board is anchored geometry: it belongs to the world body.
+        self._bodies = (socket_body.index(), plant.world_body().index())
+        self._geometries = (set(plant.GetCollisionGeometriesForBody(socket_body)), set(board_geometries))
+        self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
+        self.DeclareVectorOutputPort("contact_force_W", 3, self._calc_force)
+
+    def _calc_force(self, context, output: BasicVector):
+        results = self.get_input_port(0).Eval(context)
+        output.SetFromVector(self.SocketContactForce_W(results))
+
+    def SocketContactForce_W(self, results: ContactResults) -> np.ndarray:
+        """Sum of the contact forces that the board applies to the socket, in world."""
+        socket_body, board_body = self._bodies
+        socket_geometries, board_geometries = self._geometries
+        f = np.zeros(3)
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            if info.bodyB_index() == socket_body and info.bodyA_index() == board_body:
+                f += info.contact_force()
+            elif info.bodyA_index() == socket_body and info.bodyB_index() == board_body:
+                f -= info.contact_force()
+        for i in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(i)
+            surface = info.contact_surface()
+            id_M, id_N = surface.id_M(), surface.id_N()
+            if id_M in socket_geometries and id_N in board_geometries:
+                f += info.F_Ac_W().translational()
+            elif id_N in socket_geometries and id_M in board_geometries:
+                f -= info.F_Ac_W().translational()
+        return f

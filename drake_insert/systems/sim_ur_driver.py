@@ -1,0 +1,123 @@
+"""A simulated UR controller: streams a joint trajectory like servoJ at the controller rate.
+
+The core (`TrajectorySampler`) is plain Python: it receives trajectories, lets each one
+take effect `latency_s` after it was sent, and samples the one in effect at a tick. The
+LeafSystem latches a sample at every controller tick (125 Hz on a CB3) into discrete
+state and outputs a smooth desired state between ticks (the sample extrapolated with its
+velocity and acceleration), which an inverse-dynamics controller tracks.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.trajectories import PiecewisePolynomial
+
+
+def ConstantJointTrajectory(q: np.ndarray, t0_s: float = 0.0) -> PiecewisePolynomial:
+    """A trajectory that holds q from t0 on."""
+    return PiecewisePolynomial.ZeroOrderHold([t0_s, t0_s + 1.0], np.column_stack([q, q]))
+
+
+def SampleTrajectory(trajectory: PiecewisePolynomial, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q, q̇, q̈) at t, holding the end points outside the trajectory's time span."""
+    t0, t1 = trajectory.start_time(), trajectory.end_time()
+    if t_s >= t1:
+        q = trajectory.value(t1).ravel()
+        return q, np.zeros_like(q), np.zeros_like(q)
+    tc = max(t_s, t0)
+    q = trajectory.value(tc).ravel()
+    if trajectory.get_number_of_segments() == 0 or trajectory.getSegmentPolynomialDegree(0) == 0:
+        return q, np.zeros_like(q), np.zeros_like(q)
+    if t_s < t0:
+        return q, np.zeros_like(q), np.zeros_like(q)
+    v = trajectory.EvalDerivative(tc, 1).ravel()
+    a = trajectory.EvalDerivative(tc, 2).ravel()
+    return q, v, a
+
+
+def _fingerprint(trajectory: PiecewisePolynomial) -> tuple:
+    """Cheap identity of a trajectory (to notice a new command without comparing whole objects)."""
+    t1 = trajectory.end_time()
+    return (
+        trajectory.start_time(),
+        t1,
+        trajectory.get_number_of_segments(),
+        tuple(np.round(trajectory.value(t1).ravel(), 12)),
+        tuple(np.round(trajectory.value(trajectory.start_time()).ravel(), 12)),
+    )
+
+
+@dataclass
+class TrajectorySampler:
+    """Which trajectory is in effect at each tick, given the command latency."""
+
+    latency_s: float
+    active: PiecewisePolynomial
+    pending: list = field(default_factory=list)  # [(arrival_s, trajectory)]
+    last_fingerprint: tuple = ()
+    commands_received: int = 0
+
+    def receive(self, trajectory: PiecewisePolynomial, now_s: float) -> None:
+        fingerprint = _fingerprint(trajectory)
+        if fingerprint != self.last_fingerprint:
+            self.last_fingerprint = fingerprint
+            self.pending.append((now_s + self.latency_s, trajectory.Clone()))
+            self.commands_received += 1
+
+    def sample(self, now_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        while self.pending and self.pending[0][0] <= now_s + 1e-12:
+            self.active = self.pending.pop(0)[1]
+        return SampleTrajectory(self.active, now_s)
+
+
+class SimUrDriver(LeafSystem):
+    """Input `joint_trajectory` (abstract PiecewisePolynomial, absolute time); outputs
+    `desired_state` (q, q̇) and `desired_acceleration` for the joint controller."""
+
+    def __init__(self, q_initial: np.ndarray, rate_hz: float = 125.0, latency_s: float = 0.008):
+        super().__init__()
+        self._q_initial = np.asarray(q_initial, float)
+        n = len(self._q_initial)
+        self._n = n
+        self._period_s = 1.0 / rate_hz
+        self.DeclareAbstractInputPort(
+            "joint_trajectory", AbstractValue.Make(ConstantJointTrajectory(self._q_initial))
+        )
+        # Discrete sample latched at the last tick: [t_k, q_k, v_k, a_k].
+        self._sample = self.DeclareDiscreteState(np.concatenate([[0.0], self._q_initial, np.zeros(2 * n)]))
+        self._sampler = self.DeclareAbstractState(
+            AbstractValue.Make(TrajectorySampler(latency_s, ConstantJointTrajectory(self._q_initial)))
+        )
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._period_s, 0.0, self._tick)
+        self.DeclareVectorOutputPort("desired_state", 2 * n, self._calc_desired_state, {self.time_ticket(), self.all_state_ticket()})
+        self.DeclareVectorOutputPort("desired_acceleration", n, self._calc_desired_acceleration, {self.all_state_ticket()})
+
+    def _tick(self, context, state):
+        now = context.get_time()
+        sampler = context.get_abstract_state(self._sampler).get_value()
+        sampler = TrajectorySampler(
+            sampler.latency_s, sampler.active, list(sampler.pending), sampler.last_fingerprint, sampler.commands_received
+        )
+        sampler.receive(self.get_input_port(0).Eval(context), now)
+        q, v, a = sampler.sample(now)
+        state.get_mutable_abstract_state(self._sampler).set_value(sampler)
+        state.get_mutable_discrete_state(self._sample).set_value(np.concatenate([[now], q, v, a]))
+
+    def _latched(self, context):
+        x = context.get_discrete_state(self._sample).get_value()
+        n = self._n
+        return x[0], x[1 : 1 + n], x[1 + n : 1 + 2 * n], x[1 + 2 * n :]
+
+    def _calc_desired_state(self, context, output: BasicVector):
+        t_k, q, v, a = self._latched(context)
+        dt = min(max(context.get_time() - t_k, 0.0), self._period_s)
+        output.SetFromVector(np.concatenate([q + v * dt + 0.5 * a * dt * dt, v + a * dt]))
+
+    def _calc_desired_acceleration(self, context, output: BasicVector):
+        output.SetFromVector(self._latched(context)[3])
+
+    def commands_received(self, context) -> int:
+        """How many distinct trajectories this driver has received (for tests and reports)."""
+        return context.get_abstract_state(self._sampler).get_value().commands_received

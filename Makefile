@@ -13,7 +13,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install --quiet -e '.[test,plots]'
+	$(BIN)/pip install --quiet -e '.[test,plots,ray]'
 	touch $(STAMP)
 
 install: $(STAMP)

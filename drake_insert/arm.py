@@ -9,7 +9,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex, PdControllerGains, PrismaticJoint
 
 from drake_insert.components import ComponentInstance, ComponentSpec
 from drake_insert.models import (
@@ -24,6 +24,23 @@ from drake_insert.models import (
 SOCKET_FRAME = "socket"  # the socket body frame is S (pin-tip centre, z up)
 FLANGE_FRAME = "tool0"
 FT_SENSOR_WELD = "ft_sensor_weld"
+GRASP_JOINT = "grasp_compliance"
+
+
+@dataclass
+class GripperConfig:
+    """The grasp: rigid in x, y and rotation, compliant along the pins.
+
+    A rigidly held socket meeting the board at 5-20 mm/s stops ~10 kg of effective arm mass
+    within one contact period, which gives impact peaks of 50-300 N whatever the controller
+    does. Real grasps are compliant (finger pads, the fingers' mounting); this models it as
+    an implicit spring-damper (a PD-controlled prismatic joint, integrated by SAP) carrying
+    the socket and the finger pads' moving mass."""
+
+    grasp_stiffness_N_m: float = 1.0e4
+    grasp_damping_ratio: float = 1.0
+    moving_mass_kg: float = 0.02
+    travel_m: float = 0.002  # joint limit each way
 
 
 @dataclass
@@ -51,10 +68,14 @@ def AddArmWithTool(
     instance: ComponentInstance | None = None,
     contact: ContactProperties | None = None,
     hydroelastic: bool = True,
+    gripper: GripperConfig | None = None,
+    payload_kg: float = 0.0,
 ) -> ArmInstances:
     """Adds the UR10 welded to the world at its base, the tool welded to the flange, and the
-    socket welded in the grasp. With `instance` None the socket has no bent pins and no
-    contact geometry (for IK and control plants)."""
+    socket in the grasp: welded, or on the compliant grasp joint when `gripper` is given.
+    With `instance` None the socket has no bent pins and no contact geometry (for IK and
+    control plants); payload_kg is added to the socket (the compliant grasp's moving mass,
+    for a control plant whose grasp is welded)."""
     parser = MakeParser(plant)
     (ur10,) = parser.AddModelsFromUrl(UR10_SDF_URL)
     (tool,) = parser.AddModelsFromUrl(TOOL_SDF_URL)
@@ -63,21 +84,38 @@ def AddArmWithTool(
     nominal = instance or ComponentInstance(
         pin_offsets_m=np.zeros((component.num_pins, 2)), perception_error_m=np.zeros(2)
     )
-    sdf = SocketSdf(component, nominal, contact or ContactProperties(), hydroelastic)
+    extra_mass = gripper.moving_mass_kg if gripper else payload_kg
+    sdf = SocketSdf(component, nominal, contact or ContactProperties(), hydroelastic, extra_mass)
     if instance is None:
         sdf = _strip_collisions(sdf)
     parser.SetAutoRenaming(True)
     (socket,) = parser.AddModelsFromString(sdf, "sdf")
-    plant.WeldFrames(
-        plant.GetFrameByName("grasp", tool), plant.GetFrameByName(SOCKET_FRAME, socket), X_GraspSocket(component)
-    )
+    grasp = plant.GetFrameByName("grasp", tool)
+    socket_frame = plant.GetFrameByName(SOCKET_FRAME, socket)
+    if gripper is None:
+        plant.WeldFrames(grasp, socket_frame, X_GraspSocket(component))
+    else:
+        _AddCompliantGrasp(plant, component, grasp, socket_frame, gripper)
     return ArmInstances(ur10=ur10, tool=tool, socket=socket)
 
 
-def MakeArmPlant(component: ComponentSpec, time_step: float = 0.0) -> tuple[MultibodyPlant, ArmInstances]:
-    """A finalized plant with only the arm, tool and nominal socket (no contact geometry)."""
-    plant = MultibodyPlant(time_step)
-    arm = AddArmWithTool(plant, component)
+def _AddCompliantGrasp(plant, component, grasp, socket_frame, gripper: GripperConfig) -> None:
+    """Prismatic joint along the grasp's z (the pins' axis) held at 0 by PD gains."""
+    mount = plant.AddFrame(FixedOffsetFrame("grasp_mount", grasp, X_GraspSocket(component)))
+    joint = plant.AddJoint(
+        PrismaticJoint(GRASP_JOINT, mount, socket_frame, [0.0, 0.0, 1.0], -gripper.travel_m, gripper.travel_m)
+    )
+    mass = plant.get_body(socket_frame.body().index()).default_mass()
+    damping = 2.0 * gripper.grasp_damping_ratio * np.sqrt(gripper.grasp_stiffness_N_m * mass)
+    actuator = plant.AddJointActuator(GRASP_JOINT, joint, 1000.0)
+    actuator.set_controller_gains(PdControllerGains(p=gripper.grasp_stiffness_N_m, d=damping))
+
+
+def MakeArmPlant(component: ComponentSpec, payload_kg: float = 0.0) -> tuple[MultibodyPlant, ArmInstances]:
+    """A finalized continuous plant with only the arm, tool and nominal socket (no contact
+    geometry), for kinematics and control; payload_kg is added to the socket."""
+    plant = MultibodyPlant(0.0)
+    arm = AddArmWithTool(plant, component, payload_kg=payload_kg)
     plant.Finalize()
     return plant, arm
 

@@ -1,4 +1,4 @@
-"""The `drake-insert` command: simulate an insertion, run the benchmarks.
+"""The `drake-insert` command: simulate an insertion, run one on the robot, run the benchmarks.
 
 Bad input (a scenario field, an override, a file) ends with one line on stderr naming
 the field and what is allowed, exit code 2, and no output file written.
@@ -11,9 +11,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from drake_insert.scenario import DEFAULT_SCENARIO, LoadScenario, ScenarioError
+from drake_insert.scenario import DEFAULT_SCENARIO, DIAGRAMS_DIR, LoadScenario, ScenarioError
 
 EXIT_BAD_INPUT = 2
+HARDWARE_SCENARIO = DIAGRAMS_DIR / "hardware_ur10.yaml"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -58,12 +59,55 @@ def _check_output_path(path: str | None, option: str) -> None:
         raise ScenarioError(f"{option}: cannot write into '{parent}'")
 
 
+def _load_params(path: str | None) -> dict:
+    if path is None:
+        return {}
+    from drake_insert.learning.parameters import LoadParams
+
+    return LoadParams(path)
+
+
 def _cmd_simulate(args) -> int:
-    from drake_insert.scripted import RunScriptedInsertion
+    from drake_insert.episode import ApplyParams, RunEpisode
 
     _check_output_path(args.report, "--report")
-    scenario = LoadScenario(args.scenario, args.set)
-    report = RunScriptedInsertion(scenario, args.seed)
+    scenario = ApplyParams(LoadScenario(args.scenario, args.set), _load_params(args.params))
+    result = RunEpisode(scenario, seed=args.seed)
+    _print_report(result.report)
+    if args.report:
+        WriteJsonAtomically(args.report, result.report)
+    return 0
+
+
+def _cmd_run(args) -> int:
+    """One insertion on the robot (real time), or with --dry-run against the in-process fake
+    robot (as fast as possible), with the same SIA/OCCT/policy diagram as `simulate`."""
+    from drake_insert.episode import ApplyParams, RunEpisode
+    from drake_insert.hardware_station import ConnectRobot, MakeFakeUrBackend, MakeHardwareStation, NominalInstance
+
+    _check_output_path(args.report, "--report")
+    scenario = ApplyParams(LoadScenario(args.scenario, args.set), _load_params(args.params))
+    if args.robot_ip is not None:
+        scenario.hardware.ur_rtde.robot_ip = args.robot_ip
+    if args.dry_run:
+        backend = MakeFakeUrBackend(scenario)
+    elif not scenario.hardware.ur_rtde.robot_ip:
+        raise ScenarioError("--robot-ip: required (the robot's address), or --dry-run for the in-process fake robot")
+    else:
+        backend = ConnectRobot(scenario.hardware.ur_rtde)
+    try:
+        result = RunEpisode(
+            scenario,
+            seed=args.seed,
+            instance=NominalInstance(scenario),
+            station_factory=lambda s, meshcat=None, instance=None: MakeHardwareStation(s, meshcat, backend),
+            target_realtime_rate=None if args.dry_run else 1.0,
+        )
+    finally:
+        backend.Stop()
+    report = dict(result.report, backend="fake" if args.dry_run else "ur_rtde")
+    if args.dry_run:
+        report["fake_robot"] = backend.control.Record()
     _print_report(report)
     if args.report:
         WriteJsonAtomically(args.report, report)
@@ -103,8 +147,18 @@ def MakeParser() -> argparse.ArgumentParser:
 
     simulate = sub.add_parser("simulate", help="simulate one insertion episode and print its report")
     _add_scenario_arguments(simulate)
+    simulate.add_argument("--params", metavar="PARAMS.yaml", help="Table I parameters (e.g. best_params.yaml from learn)")
     simulate.add_argument("--report", metavar="OUT.json", help="write the episode report as JSON")
     simulate.set_defaults(run=_cmd_simulate)
+
+    run = sub.add_parser("run", help="run one insertion on the UR10 over ur_rtde (or --dry-run against a fake robot)")
+    _add_scenario_arguments(run)
+    run.set_defaults(scenario=str(HARDWARE_SCENARIO))
+    run.add_argument("--robot-ip", metavar="ADDRESS", help="the robot's address (default: hardware.ur_rtde.robot_ip)")
+    run.add_argument("--dry-run", action="store_true", help="run against the in-process fake robot (no connection)")
+    run.add_argument("--params", metavar="PARAMS.yaml", help="Table I parameters (e.g. best_params.yaml from learn)")
+    run.add_argument("--report", metavar="OUT.json", help="write the episode report as JSON")
+    run.set_defaults(run=_cmd_run)
 
     bench = sub.add_parser("bench", help="benchmarks that print figures (medians, side-by-side ratios)")
     _add_scenario_arguments(bench)

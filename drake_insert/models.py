@@ -187,15 +187,18 @@ class ContactProperties:
     point_stiffness_N_m: float = 2.0e6  # per pin, used by contact_model: point
 
 
-def SocketSdf(component: ComponentSpec, instance: ComponentInstance, contact: ContactProperties, hydroelastic: bool) -> str:
-    """The socket: a body box on pins, one compliant cylinder per pin at its (bent) position.
+def SocketSdf(
+    component: ComponentSpec, instance: ComponentInstance, contact: ContactProperties, hydroelastic: bool, extra_mass_kg: float = 0.0
+) -> str:
+    """The socket: a body box on pins, one compliant cylinder per pin at its (bent) position,
+    plus extra_mass_kg that moves with it (the gripper's finger pads).
 
     The model's frame is S (pin-tip centre, z up along the pins)."""
     body = np.asarray(component.body_size_m, float)
     L, r = component.pin_length_m, component.pin_radius_m
     pins = component.nominal_pin_xy_m() + np.asarray(instance.pin_offsets_m, float)
     pin_mass = 1e-5
-    mass = component.body_mass_kg + pin_mass * len(pins)
+    mass = component.body_mass_kg + pin_mass * len(pins) + extra_mass_kg
     izz = mass * (body[0] ** 2 + body[1] ** 2) / 12
     props = _contact_properties_xml(contact, hydroelastic, compliant_resolution=contact.pin_resolution_fraction * r)
     geometry = (

@@ -26,7 +26,13 @@ from drake_insert.components import (
     InstanceConfig,
     PerceptionModel,
 )
+from drake_insert.arm import GripperConfig
+from drake_insert.fake_ur import FakeUrConfig, ValidateFakeUrConfig
 from drake_insert.models import ContactProperties
+from drake_insert.systems.occt import OcctConfig, ValidateOcctConfig
+from drake_insert.systems.pim import PimConfig
+from drake_insert.systems.sia import SiaConfig
+from drake_insert.systems.ur_rtde_driver import UrRtdeConfig, ValidateUrRtdeConfig
 
 DIAGRAMS_DIR = Path(__file__).resolve().parent.parent / "diagrams"
 DEFAULT_SCENARIO = DIAGRAMS_DIR / "paper_cell.yaml"
@@ -72,6 +78,32 @@ class TaskConfig:
 
 
 @dataclass
+class PolicyConfig:
+    """Which adaptation policy proposes the insertion poses, and its limits."""
+
+    name: str = "pim"  # pim | random | spiral | greedy
+    period_s: float = 0.005  # how often the policy system looks for a new failure
+    timeout_s: float = 5.0  # a proposal taking longer is a fault (SIA stops safely)
+
+
+@dataclass
+class EpisodeConfig:
+    """Limits of one simulated episode."""
+
+    max_sim_time_s: float = 60.0
+    log_period_s: float = 0.002
+
+
+@dataclass
+class HardwareConfig:
+    """The real cell (`drake-insert run`): the ur_rtde driver, and the in-process fake robot
+    that --dry-run and the tests use instead of the robot."""
+
+    ur_rtde: UrRtdeConfig = field(default_factory=UrRtdeConfig)
+    fake: FakeUrConfig = field(default_factory=FakeUrConfig)
+
+
+@dataclass
 class Scenario:
     """A whole insertion cell. Units: SI (m, s, N, rad, Pa)."""
 
@@ -84,6 +116,7 @@ class Scenario:
         )
     )
     contact: ContactProperties = field(default_factory=ContactProperties)
+    gripper: GripperConfig = field(default_factory=GripperConfig)
     component: ComponentSpec = field(default_factory=ComponentSpec)
     board: BoardSpec = field(default_factory=BoardSpec)
     defects: DefectModel = field(default_factory=DefectModel)
@@ -92,6 +125,12 @@ class Scenario:
     driver: SimDriverConfig = field(default_factory=SimDriverConfig)
     ft_sensor: FtSensorConfig = field(default_factory=FtSensorConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
+    occt: OcctConfig = field(default_factory=OcctConfig)
+    sia: SiaConfig = field(default_factory=SiaConfig)
+    pim: PimConfig = field(default_factory=PimConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    hardware: HardwareConfig = field(default_factory=HardwareConfig)
 
 
 def LoadScenario(filename: str | Path | None = None, overrides: typing.Sequence[str] = ()) -> Scenario:
@@ -272,6 +311,11 @@ def ValidateScenario(s: Scenario) -> None:
     _require(0 < k.pin_resolution_fraction <= 2, "contact.pin_resolution_fraction", k.pin_resolution_fraction, "in (0, 2]")
     _require(0 <= k.margin_m <= 1e-5, "contact.margin_m", k.margin_m, "in [0, 1e-5] m (far below the clearance)")
     _require(k.friction_coefficient >= 0, "contact.friction_coefficient", k.friction_coefficient, ">= 0")
+    g = s.gripper
+    _require(g.grasp_stiffness_N_m > 0, "gripper.grasp_stiffness_N_m", g.grasp_stiffness_N_m, "> 0")
+    _require(g.grasp_damping_ratio >= 0, "gripper.grasp_damping_ratio", g.grasp_damping_ratio, ">= 0")
+    _require(g.moving_mass_kg > 0, "gripper.moving_mass_kg", g.moving_mass_kg, "> 0")
+    _require(g.travel_m > 0, "gripper.travel_m", g.travel_m, "> 0")
     d = s.driver
     _require(d.rate_hz > 0, "driver.rate_hz", d.rate_hz, "> 0")
     _require(0 <= d.latency_s <= 0.5, "driver.latency_s", d.latency_s, "in [0, 0.5] s")
@@ -290,3 +334,30 @@ def ValidateScenario(s: Scenario) -> None:
     )
     _require(t.start_height_above_board_m > 0, "task.start_height_above_board_m", t.start_height_above_board_m, "> 0")
     _require(len(t.seed_joint_positions_rad) == 6, "task.seed_joint_positions_rad", t.seed_joint_positions_rad, "6 joint angles")
+    try:
+        ValidateOcctConfig(s.occt)
+    except ValueError as e:
+        raise ScenarioError(f"occt.{str(e).split('.', 1)[-1]}" if str(e).startswith("OcctConfig.") else str(e)) from None
+    try:
+        PimConfig(**dataclasses.asdict(s.pim))
+    except (TypeError, ValueError) as e:
+        raise ScenarioError(str(e).replace("PimConfig.", "pim.")) from None
+    a = s.sia
+    _require(a.alignment_offset_m > 0, "sia.alignment_offset_m", a.alignment_offset_m, "> 0")
+    _require(a.collision_threshold_N > 0, "sia.collision_threshold_N", a.collision_threshold_N, "> 0")
+    _require(a.max_failures >= 1, "sia.max_failures", a.max_failures, "an integer >= 1")
+    _require(a.lift_height_m >= 0, "sia.lift_height_m", a.lift_height_m, ">= 0")
+    _require(a.decision_period_s > 0, "sia.decision_period_s", a.decision_period_s, "> 0")
+    _require(
+        s.policy.name in ("pim", "random", "spiral", "greedy"), "policy.name", s.policy.name, "one of pim, random, spiral, greedy"
+    )
+    _require(s.policy.timeout_s > 0, "policy.timeout_s", s.policy.timeout_s, "> 0")
+    _require(s.episode.max_sim_time_s > 0, "episode.max_sim_time_s", s.episode.max_sim_time_s, "> 0")
+    for prefix, validate, config in (
+        ("hardware.ur_rtde.", ValidateUrRtdeConfig, s.hardware.ur_rtde),
+        ("hardware.fake.", ValidateFakeUrConfig, s.hardware.fake),
+    ):
+        try:
+            validate(config)
+        except ValueError as e:
+            raise ScenarioError(prefix + str(e)) from None

@@ -20,7 +20,8 @@ from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.solvers import Solve
 from pydrake.systems.controllers import InverseDynamicsController
-from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_insert.arm import FT_SENSOR_WELD, SOCKET_FRAME, AddArmWithTool, MakeArmPlant
 from drake_insert.components import ComponentInstance, sample_instance
@@ -111,13 +112,14 @@ def MakeStation(
 
         return MakeHardwareStation(scenario, meshcat)
     instance = instance or SampleComponentInstance(scenario)
-    arm_plant, _ = MakeArmPlant(scenario.component)
+    # The controller's model carries what the compliant grasp carries.
+    arm_plant, _ = MakeArmPlant(scenario.component, payload_kg=scenario.gripper.moving_mass_kg)
     poses = ComputeCellPoses(scenario, instance, arm_plant)
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
     hydroelastic = scenario.plant.contact_model != "point"
-    arm = AddArmWithTool(plant, scenario.component, instance, scenario.contact, hydroelastic)
+    arm = AddArmWithTool(plant, scenario.component, instance, scenario.contact, hydroelastic, scenario.gripper)
     board_geometries = AddBoard(
         plant, scenario.component, scenario.board, poses.X_WB_true, scenario.contact, hydroelastic
     )
@@ -142,6 +144,12 @@ def MakeStation(
     builder.Connect(driver.GetOutputPort("desired_state"), controller.get_input_port_desired_state())
     builder.Connect(driver.GetOutputPort("desired_acceleration"), controller.get_input_port_desired_acceleration())
     builder.Connect(controller.get_output_port_control(), plant.get_actuation_input_port(arm.ur10))
+    # The compliant grasp holds its joint at 0, with the weight it carries fed forward.
+    socket_mass = plant.GetBodyByName("socket", arm.socket).default_mass()
+    grasp_hold = builder.AddNamedSystem("grasp_hold", ConstantVectorSource(np.zeros(2)))
+    grasp_weight = builder.AddNamedSystem("grasp_weight", ConstantVectorSource([socket_mass * 9.81]))
+    builder.Connect(grasp_hold.get_output_port(), plant.get_desired_state_input_port(arm.socket))
+    builder.Connect(grasp_weight.get_output_port(), plant.get_actuation_input_port(arm.socket))
 
     ft = scenario.ft_sensor
     sensor = builder.AddNamedSystem(

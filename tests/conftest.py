@@ -32,7 +32,8 @@ class StationRun:
     times_s: np.ndarray
     contact_force_W: np.ndarray  # (n, 3)
     tared_wrench: np.ndarray  # (n, 6)
-    p_WS_m: np.ndarray  # (n, 3)
+    p_WS_m: np.ndarray  # (n, 3) from the measured joints (what the robot knows)
+    p_WS_true_end_m: np.ndarray  # (3,) the socket body at the end, grasp compliance included
     poses: object
 
 
@@ -55,6 +56,8 @@ def RunStation(scenario, make_trajectory, duration_after_s=0.5, instance=None) -
     station.GetInputPort("joint_trajectory").FixValue(station.GetMyMutableContextFromRoot(context), trajectory)
     simulator.AdvanceTo(trajectory.end_time() + duration_after_s)
     data = {name: log.FindLog(context) for name, log in logs.items()}
+    plant = station.GetSubsystemByName("plant")
+    p_WS_true_end = plant.GetBodyByName("socket").EvalPoseInWorld(plant.GetMyContextFromRoot(context)).translation()
     arm_plant, _ = MakeArmPlant(scenario.component)
     arm_context = arm_plant.CreateDefaultContext()
     frame = arm_plant.GetFrameByName("socket")
@@ -67,5 +70,6 @@ def RunStation(scenario, make_trajectory, duration_after_s=0.5, instance=None) -
         contact_force_W=data["contact_force_W"].data().T,
         tared_wrench=data["tared_wrench"].data().T,
         p_WS_m=np.array(p_WS),
+        p_WS_true_end_m=p_WS_true_end,
         poses=poses,
     )

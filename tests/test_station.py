@@ -47,13 +47,15 @@ def test_offset_insertion_collides_and_the_tared_sensor_agrees_with_ground_truth
 def test_a_20N_press_sinks_the_pins_less_than_10_micrometres(clean_scenario, arm_plant):
     # Pins on the solid surface (half the row spacing off), commanded deep enough for > 20 N.
     offset = [0.0, 0.5 * clean_scenario.component.pitch_across_rows_m]
-    run = RunStation(clean_scenario, _press(clean_scenario, arm_plant, offset, 0.003), duration_after_s=0.5)
+    run = RunStation(clean_scenario, _press(clean_scenario, arm_plant, offset, 0.006), duration_after_s=0.5)
     force = np.linalg.norm(run.contact_force_W, axis=1)
     steady = run.times_s > run.times_s[-1] - 0.2
     assert force[steady].mean() > 20.0
     top_z = run.poses.X_WB_true.translation()[2]
-    penetration = top_z - run.p_WS_m[steady, 2]
-    assert penetration.max() < 10e-6
+    penetration = top_z - run.p_WS_true_end_m[2]
+    # Within 10 µm of the surface: the pins neither sink in nor float (the hydroelastic
+    # margin of 1 µm lets contact start just before touching).
+    assert abs(penetration) < 10e-6
 
 
 def test_bent_pin_insertion_is_clean_after_moving_the_socket_against_the_bend(clean_scenario, arm_plant):

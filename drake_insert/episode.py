@@ -1,0 +1,230 @@
+"""One insertion episode: station + SIA + OCCT + adaptation policy, simulated to the end.
+
+`BuildInsertionDiagram` wires the framework of paper Fig. 2 in a DiagramBuilder;
+`RunEpisode(scenario, params, seed)` simulates it until SIA ends (DONE or FAILED) or the
+sim-time limit, and returns the metrics of the JSON report and the reward of eq. (5).
+"""
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.primitives import LogVectorOutput
+
+from drake_insert.arm import MakeArmPlant
+from drake_insert.components import ComponentInstance, tolerance_m
+from drake_insert.learning.rewards import InsertionReward
+from drake_insert.metrics import ForceMetricsFromSamples
+from drake_insert.pim_bench import MakePolicy, Task
+from drake_insert.scenario import Scenario
+from drake_insert.station import CellPoses, MakeStation, SampleComponentInstance
+from drake_insert.systems.occt import Occt
+from drake_insert.systems.pim import AdaptationPolicy
+from drake_insert.systems.policy import AdaptationPolicySystem
+from drake_insert.systems.sia import CellFrame, Mode, SafeInsertionAgent
+
+
+def ApplyParams(scenario: Scenario, params: dict | None) -> Scenario:
+    """A copy of the scenario with Table I parameters (`occt.v_Q: 13.1`, ...) applied."""
+    if not params:
+        return scenario
+    from drake_insert.learning.parameters import ValidateParams
+
+    checked = ValidateParams(params)
+    updated = dataclasses.replace(scenario)
+    for name, value in checked.items():
+        group, attribute = name.split(".", 1)
+        section = dataclasses.replace(getattr(updated, group), **{attribute: value})
+        setattr(updated, group, section)
+    return updated
+
+
+@dataclass
+class InsertionDiagram:
+    diagram: Diagram
+    station: Diagram
+    sia: SafeInsertionAgent
+    occt: Occt
+    policy: AdaptationPolicySystem
+    poses: CellPoses
+    instance: ComponentInstance
+    logs: dict = field(default_factory=dict)
+
+
+def BuildInsertionDiagram(
+    scenario: Scenario,
+    seed: int | None = None,
+    meshcat: Meshcat | None = None,
+    policy: AdaptationPolicy | None = None,
+    instance: ComponentInstance | None = None,
+    station_factory=None,
+) -> InsertionDiagram:
+    """Station + OCCT + SIA + policy (default: scenario.policy.name), with loggers.
+    station_factory(scenario, meshcat=, instance=) -> (Diagram, CellPoses) replaces the
+    simulated station (e.g. the hardware station); a station `fault` output goes to SIA."""
+    seed = scenario.random_seed if seed is None else seed
+    instance = instance or SampleComponentInstance(scenario, seed)
+    builder = DiagramBuilder()
+    station, poses = (station_factory or MakeStation)(scenario, meshcat=meshcat, instance=instance)
+    builder.AddNamedSystem("station", station)
+    arm_plant, _ = MakeArmPlant(scenario.component)
+    occt = builder.AddNamedSystem("occt", Occt(arm_plant, scenario.occt, poses.R_WS, poses.q_start))
+    cell = CellFrame(poses.X_WB_perceived, scenario.task.insertion_depth_m, tolerance_m(scenario.component, scenario.board))
+    sia = builder.AddNamedSystem(
+        "sia", SafeInsertionAgent(scenario.sia, cell, poses.p_WS_start_m, 1.0 / scenario.ft_sensor.rate_hz)
+    )
+    policy = policy or MakePolicy(scenario.policy.name, scenario, scenario.pim)
+    policy_system = builder.AddNamedSystem(
+        "policy", AdaptationPolicySystem(policy, seed, scenario.policy.period_s, scenario.policy.timeout_s)
+    )
+    builder.Connect(station.GetOutputPort("measured_joint_state"), occt.GetInputPort("measured_joint_state"))
+    builder.Connect(occt.GetOutputPort("joint_trajectory"), station.GetInputPort("joint_trajectory"))
+    builder.Connect(sia.GetOutputPort("goal"), occt.GetInputPort("goal"))
+    builder.Connect(occt.GetOutputPort("status"), sia.GetInputPort("occt_status"))
+    builder.Connect(station.GetOutputPort("tared_wrench"), sia.GetInputPort("tared_wrench"))
+    builder.Connect(station.GetOutputPort("tool_pose"), sia.GetInputPort("tool_pose"))
+    builder.Connect(sia.GetOutputPort("tare_request"), station.GetInputPort("tare_request"))
+    builder.Connect(sia.GetOutputPort("failed_attempt"), policy_system.GetInputPort("failed_attempt"))
+    builder.Connect(policy_system.GetOutputPort("proposal"), sia.GetInputPort("proposal"))
+    if station.HasOutputPort("fault"):
+        builder.Connect(station.GetOutputPort("fault"), sia.GetInputPort("fault"))
+    period = scenario.episode.log_period_s
+    logs = {
+        "contact_force_W": LogVectorOutput(station.GetOutputPort("contact_force_W"), builder, period),
+        "measured_joint_state": LogVectorOutput(station.GetOutputPort("measured_joint_state"), builder, period),
+        "tared_wrench": LogVectorOutput(station.GetOutputPort("tared_wrench"), builder, period),
+        "mode": LogVectorOutput(sia.GetOutputPort("mode"), builder, period),
+    }
+    diagram = builder.Build()
+    diagram.set_name("insertion")
+    return InsertionDiagram(diagram, station, sia, occt, policy_system, poses, instance, logs)
+
+
+@dataclass
+class EpisodeResult:
+    report: dict  # the JSON report (issue #2 keys plus reward and the records)
+    times_s: np.ndarray
+    contact_force_W: np.ndarray  # (n, 3)
+    tared_wrench: np.ndarray  # (n, 6)
+    p_WS_m: np.ndarray  # (n, 3) measured socket position
+    mode: np.ndarray  # (n,) SIA mode
+    timeline: list  # [(t, Mode)]
+    poses: CellPoses
+    instance: ComponentInstance
+
+
+def RunEpisode(
+    scenario: Scenario,
+    params: dict | None = None,
+    seed: int | None = None,
+    meshcat: Meshcat | None = None,
+    policy: AdaptationPolicy | None = None,
+    instance: ComponentInstance | None = None,
+    station_factory=None,
+    target_realtime_rate: float | None = None,
+) -> EpisodeResult:
+    """Simulates one episode to SIA's end (or the sim-time limit) and reports it. On the
+    robot (station_factory = the hardware station) target_realtime_rate must be 1."""
+    scenario = ApplyParams(scenario, params)
+    built = BuildInsertionDiagram(scenario, seed, meshcat, policy, instance, station_factory)
+    simulator = Simulator(built.diagram)
+    context = simulator.get_mutable_context()
+    sia_context = built.sia.GetMyContextFromRoot(context)
+
+    def monitor(root_context):
+        stats = built.sia.GetOutputPort("episode").Eval(sia_context)
+        if stats.outcome != "running":
+            return EventStatus.ReachedTermination(built.sia, stats.outcome)
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    if meshcat is not None:
+        simulator.set_target_realtime_rate(1.0)
+    if target_realtime_rate is not None:
+        simulator.set_target_realtime_rate(target_realtime_rate)
+    start = time.perf_counter()
+    simulator.Initialize()
+    simulator.AdvanceTo(scenario.episode.max_sim_time_s)
+    wall_s = time.perf_counter() - start
+    return _Report(scenario, built, context, wall_s)
+
+
+def _Report(scenario: Scenario, built: InsertionDiagram, context, wall_s: float) -> EpisodeResult:
+    stats = built.sia.GetOutputPort("episode").Eval(built.sia.GetMyContextFromRoot(context))
+    logs = {name: log.FindLog(context) for name, log in built.logs.items()}
+    times = logs["contact_force_W"].sample_times()
+    forces = logs["contact_force_W"].data().T
+    p_WS = _SocketPositions(scenario, logs["measured_joint_state"].data()[:6].T)
+    mode = logs["mode"].data()[0]
+    sim_time_s = context.get_time()
+    force = ForceMetricsFromSamples(times, forces, scenario.sia.collision_threshold_N)
+    outcome = stats.outcome if stats.outcome != "running" else "failed"
+    reason = stats.reason if stats.outcome != "running" else "sim_time_limit"
+    # Final XY error: the largest horizontal distance of a pin tip from its true hole centre.
+    task = Task.FromInstance(built.instance)
+    p_B = built.poses.X_WB_perceived.inverse().multiply(p_WS[-1]) if len(p_WS) else np.zeros(3)
+    final_xy_error = _WorstPinError(task, p_B[:2])
+    infeasible = reason.startswith("infeasible")
+    failed = outcome != "success"
+    reward = InsertionReward(stats.t_insert_s, stats.collisions, force.max_contact_force_N, infeasible, failed)
+    timeline = [(float(t), Mode(m).name) for t, m in stats.timeline]
+    report = {
+        "success": not failed,
+        "outcome": outcome,
+        "reason": reason,
+        "attempts": stats.attempts,
+        "collisions": stats.collisions,
+        "collisions_occurred": force.collisions_occurred,
+        "max_contact_force_N": force.max_contact_force_N,
+        "time_above_5N_s": force.time_above_5N_s,
+        "longest_above_5N_s": force.longest_above_5N_s,
+        "insertion_time_s": stats.t_insert_s,
+        "final_xy_error_m": final_xy_error,
+        "max_horizontal_tracking_error_m": _MaxHorizontalDeviation(times, p_WS, mode),
+        "reward": reward,
+        "sim_time_s": sim_time_s,
+        "wall_time_s": wall_s,
+        "realtime_factor": sim_time_s / wall_s if wall_s > 0 else float("inf"),
+        "policy": scenario.policy.name,
+        "timeline": timeline,
+        "attempted_xy_m": stats.attempted_xy_m,
+        "collision_times_s": stats.collision_times_s,
+        "instance": built.instance.to_dict(),
+    }
+    return EpisodeResult(
+        report, times, forces, logs["tared_wrench"].data().T, p_WS, mode, list(stats.timeline), built.poses, built.instance
+    )
+
+
+def _SocketPositions(scenario: Scenario, q_samples: np.ndarray) -> np.ndarray:
+    plant, _ = MakeArmPlant(scenario.component)
+    context = plant.CreateDefaultContext()
+    frame = plant.GetFrameByName("socket")
+    out = np.empty((len(q_samples), 3))
+    for i, q in enumerate(q_samples):
+        plant.SetPositions(context, q)
+        out[i] = frame.CalcPoseInWorld(context).translation()
+    return out
+
+
+def _WorstPinError(task: Task, xy_m: np.ndarray) -> float:
+    """How far the worst pin tip is from its hole centre at offset xy (0 if all centred)."""
+    tips = xy_m + task.pin_offsets_m - task.board_error_m
+    return float(np.max(np.linalg.norm(tips, axis=1)))
+
+
+def _MaxHorizontalDeviation(times_s: np.ndarray, p_WS: np.ndarray, mode: np.ndarray) -> float:
+    """Largest horizontal deviation of the socket from the vertical line it started each
+    INSERT stint on (the vertical moves of Fig. 4)."""
+    worst = 0.0
+    inserting = mode == int(Mode.INSERT)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], inserting.astype(int), [0]])))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        segment = p_WS[start:stop, :2]
+        if len(segment):
+            worst = max(worst, float(np.max(np.linalg.norm(segment - segment[0], axis=1))))
+    return worst

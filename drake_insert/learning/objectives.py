@@ -1,0 +1,145 @@
+"""The paper's learning objectives (Sec. V-C), as picklable objectives for the learner.
+
+- `PimObjective` (group `pim`): PIM on the geometric simulator over a fixed set of
+  defective tasks, reward eq. (6) averaged over the tasks.
+- `EpisodeObjective` (groups `low` and `all`): full-physics insertion episodes, reward
+  eq. (5) averaged over the episodes; `low` uses feasible nominal poses (a perfect socket
+  and perception, as the paper did on hardware), `all` infeasible ones (perception error
+  and bent pins, as in the paper's fine-tuning).
+
+Only the scenario file, its overrides and seeds cross process boundaries; each worker
+loads the scenario and builds its own diagrams.
+"""
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from drake_insert.learning.objective import Evaluation
+from drake_insert.learning.rewards import PimReward
+
+Value = float | int
+
+
+@dataclass
+class PimObjective:
+    """Eq. (6) over `num_tasks` defective tasks: tasks from the scenario's defect and
+    perception models whose socket has at least one bent pin (the paper's "defected chip
+    insertion poses")."""
+
+    scenario_file: str
+    overrides: tuple = ()
+    num_tasks: int = 100
+    task_seed: int = 2024
+    max_trials: int = 20
+    metric_names: tuple = ("success_rate", "mean_trials", "t_comp_s", "uninsertable_tasks")
+
+    def tasks(self):
+        from drake_insert.components import tolerance_m
+        from drake_insert.pim_bench import SampleTasks
+        from drake_insert.scenario import LoadScenario
+
+        scenario = LoadScenario(self.scenario_file, list(self.overrides))
+        delta = tolerance_m(scenario.component, scenario.board)
+        chosen, batch = [], 0
+        while len(chosen) < self.num_tasks:
+            for task in SampleTasks(scenario, 4 * self.num_tasks, self.task_seed + batch):
+                if np.any(np.linalg.norm(task.pin_offsets_m, axis=1) > 0.0):
+                    chosen.append(task)
+            batch += 1
+        return scenario, delta, chosen[: self.num_tasks]
+
+    def evaluate(self, params: Mapping[str, Value], seed: int) -> Evaluation:
+        from drake_insert.episode import ApplyParams
+        from drake_insert.pim_bench import MakePolicy, RunTask
+
+        scenario, delta, tasks = self.tasks()
+        scenario = ApplyParams(scenario, {k: v for k, v in params.items() if k.startswith("pim.")})
+        policy = MakePolicy("pim", scenario, scenario.pim)
+        rewards, trials, successes, t_comp = [], [], [], []
+        for i, task in enumerate(tasks):
+            result = RunTask(policy, task, delta, self.max_trials, seed + i)
+            t = float(np.sum(result.t_comp_s))
+            rewards.append(PimReward(not result.success, result.attempts, t))
+            trials.append(result.attempts)
+            successes.append(result.success)
+            t_comp.append(t)
+        uninsertable = sum(not task.insertable(delta) for task in tasks)
+        return Evaluation(
+            reward=float(np.mean(rewards)),
+            metrics={
+                "success_rate": float(np.mean(successes)),
+                "mean_trials": float(np.mean(trials)),
+                "t_comp_s": float(np.mean(t_comp)),
+                "uninsertable_tasks": float(uninsertable),
+            },
+        )
+
+
+@dataclass
+class EpisodeObjective:
+    """Eq. (5) averaged over `num_episodes` full-physics episodes (seeds derived from the
+    evaluation seed). feasible=True: perfect socket and perception; False: the scenario's
+    defects plus a perception error of at least `min_perception_error_m`."""
+
+    scenario_file: str
+    overrides: tuple = ()
+    feasible: bool = True
+    num_episodes: int = 1
+    min_perception_error_m: float = 0.0003
+    metric_names: tuple = (
+        "t_insert_s",
+        "collisions",
+        "peak_force_N",
+        "infeasible",
+        "failed",
+        "attempts",
+        "sim_time_s",
+    )
+
+    def evaluate(self, params: Mapping[str, Value], seed: int) -> Evaluation:
+        from drake_insert.episode import RunEpisode
+        from drake_insert.scenario import LoadScenario
+
+        overrides = list(self.overrides)
+        if self.feasible:
+            overrides += ["instance.sample_defects=false", "instance.sample_perception_error=false"]
+        scenario = LoadScenario(self.scenario_file, overrides)
+        rows = []
+        for k in range(self.num_episodes):
+            episode_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+            if not self.feasible:
+                scenario = _WithPerceptionError(scenario, episode_seed, self.min_perception_error_m)
+            report = RunEpisode(scenario, params=dict(params), seed=episode_seed).report
+            rows.append(report)
+        mean = lambda key: float(np.mean([float(r[key]) for r in rows]))  # noqa: E731
+        return Evaluation(
+            reward=mean("reward"),
+            metrics={
+                "t_insert_s": mean("insertion_time_s"),
+                "collisions": mean("collisions"),
+                "peak_force_N": mean("max_contact_force_N"),
+                "infeasible": float(np.mean([r["reason"].startswith("infeasible") for r in rows])),
+                "failed": float(np.mean([not r["success"] for r in rows])),
+                "attempts": mean("attempts"),
+                "sim_time_s": mean("sim_time_s"),
+            },
+        )
+
+
+def _WithPerceptionError(scenario, seed: int, magnitude_m: float):
+    """The scenario with an explicit perception error of the given size, random direction."""
+    import dataclasses
+
+    angle = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
+    error = [float(magnitude_m * np.cos(angle)), float(magnitude_m * np.sin(angle))]
+    instance = dataclasses.replace(scenario.instance, perception_error_m=error)
+    return dataclasses.replace(scenario, instance=instance)
+
+
+def MakeObjective(group: str, scenario_file: str, overrides=(), num_tasks: int = 100, num_episodes: int = 1):
+    """The paper's objective for a parameter group."""
+    if group == "pim":
+        return PimObjective(scenario_file, tuple(overrides), num_tasks=num_tasks)
+    return EpisodeObjective(scenario_file, tuple(overrides), feasible=(group == "low"), num_episodes=num_episodes)

@@ -1,0 +1,179 @@
+"""Geometric task simulator and the PIM standard benchmark (DESIGN.md, "Shared benchmark
+definitions"): no physics, an attempt succeeds iff every pin tip lies within delta of its
+hole (components.feasible_offsets).
+
+`RunPimBench(scenario, ["pim", "random", "spiral", "greedy"], num_tasks, seed)` runs every
+policy on the same tasks and returns per-policy metrics; `FormatPimBench` prints them as
+a table.
+"""
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_insert.components import ComponentInstance, feasible_offsets, is_insertable, sample_instance, tolerance_m
+from drake_insert.scenario import Scenario
+from drake_insert.systems.pim import (
+    AdaptationPolicy,
+    GreedyReferencePolicy,
+    PimConfig,
+    PimPolicy,
+    RandomPolicy,
+    SpiralPolicy,
+)
+
+POLICY_NAMES = ("pim", "random", "spiral", "greedy")
+
+
+@dataclass
+class Task:
+    """One component instance as the policies face it: pin-axis offsets d (num_pins, 2) and
+    board error e = true minus perceived board position (2,), in metres."""
+
+    pin_offsets_m: np.ndarray
+    board_error_m: np.ndarray
+
+    @classmethod
+    def FromInstance(cls, instance: ComponentInstance) -> "Task":
+        """The perception error is perceived minus true, so the board error is its negative."""
+        return cls(np.asarray(instance.pin_offsets_m, float), -np.asarray(instance.perception_error_m, float))
+
+    def feasible(self, xy_m: np.ndarray, delta_m: float) -> bool:
+        """Whether an attempt at offset xy (from the perceived nominal pose) inserts."""
+        return bool(feasible_offsets(self.pin_offsets_m, self.board_error_m, xy_m, delta_m))
+
+    def insertable(self, delta_m: float) -> bool:
+        """Whether some offset inserts: the tip offsets relative to the true holes,
+        d_k - e, fit in a circle of radius delta."""
+        return is_insertable(self.pin_offsets_m - self.board_error_m, delta_m)
+
+
+@dataclass
+class TaskResult:
+    success: bool
+    attempts: int  # physical insertion attempts made (a give-up is not an attempt)
+    gave_up: bool
+    t_comp_s: list[float] = field(default_factory=list)  # wall time of each propose()
+
+
+def SampleTasks(scenario: Scenario, n: int, seed: int) -> list[Task]:
+    """n tasks: defects from scenario.defects, perception errors from scenario.perception
+    (explicit values in scenario.instance replace the sampled ones, as in an episode)."""
+    rng = np.random.default_rng(seed)
+    return [
+        Task.FromInstance(sample_instance(scenario.component, scenario.defects, scenario.perception, scenario.instance, rng))
+        for _ in range(n)
+    ]
+
+
+def RunTask(policy: AdaptationPolicy, task: Task, delta_m: float, max_trials: int = 20, seed: int = 0) -> TaskResult:
+    """Propose → attempt → report failure, until success, give-up or max_trials attempts."""
+    policy.reset(seed)
+    t_comp_s = []
+    for attempt in range(1, max_trials + 1):
+        start = time.perf_counter()
+        proposal = policy.propose()
+        t_comp_s.append(time.perf_counter() - start)
+        if proposal.uninsertable:
+            return TaskResult(False, attempt - 1, True, t_comp_s)
+        if task.feasible(proposal.xy_m, delta_m):
+            return TaskResult(True, attempt, False, t_comp_s)
+        policy.report_failure(proposal.xy_m)
+    return TaskResult(False, max_trials, False, t_comp_s)
+
+
+def MakePolicy(name: str, scenario: Scenario, pim_config: PimConfig) -> AdaptationPolicy:
+    """A benchmark policy by name. Random samples with PIM's assumed Sigma; the spiral's
+    pitch is the tolerance delta."""
+    c, b, d = scenario.component, scenario.board, scenario.defects
+    if name == "pim":
+        return PimPolicy(pim_config, c, b, d)
+    if name == "greedy":
+        return GreedyReferencePolicy(pim_config, c, b, d)
+    if name == "random":
+        return RandomPolicy(pim_config.sigma_x_m, pim_config.sigma_y_m)
+    if name == "spiral":
+        return SpiralPolicy(tolerance_m(c, b))
+    raise ValueError(f"policy: unknown name {name!r} (allowed: {', '.join(POLICY_NAMES)})")
+
+
+def Summarize(results: list[TaskResult], insertable: np.ndarray, max_trials: int) -> dict:
+    """The benchmark metrics of one policy over the tasks (insertable: (n,) bool)."""
+    ok = np.array([r.success for r in results])
+    gave_up = np.array([r.gave_up for r in results])
+    attempts = np.array([r.attempts for r in results], dtype=float)
+    ins, non = insertable, ~insertable
+    t = np.concatenate([r.t_comp_s for r in results])
+    capped = np.where(ok, attempts, max_trials + 1)
+    mean = lambda v: float(np.mean(v)) if len(v) else math.nan  # noqa: E731
+    return {
+        "num_tasks": len(results),
+        "insertable_tasks": int(ins.sum()),
+        "success_rate": mean(ok[ins]),
+        "mean_attempts_success": mean(attempts[ok]),
+        "mean_attempts_capped": mean(capped[ins]),
+        "uninsertable_given_up_rate": mean(gave_up[non]),
+        "mean_attempts_to_give_up": mean(attempts[non & gave_up]),
+        "false_give_up_rate": mean(gave_up[ins]),
+        "t_comp_median_s": float(np.median(t)),
+        "t_comp_p95_s": float(np.percentile(t, 95)),
+    }
+
+
+def RunPimBench(
+    scenario: Scenario,
+    policies: list[str],
+    num_tasks: int,
+    seed: int,
+    pim_config: PimConfig | None = None,
+    progress: bool = True,
+    max_trials: int = 20,
+) -> dict:
+    """Runs the named policies (pim, random, spiral, greedy) on the same num_tasks tasks
+    and returns {policy name: metrics} (see Summarize). Task i uses policy seed
+    (seed, i) for every policy. A progress bar goes to stderr when it is a terminal."""
+    pim_config = pim_config or PimConfig()
+    delta_m = tolerance_m(scenario.component, scenario.board)
+    tasks = SampleTasks(scenario, num_tasks, seed)
+    insertable = np.array([task.insertable(delta_m) for task in tasks], dtype=bool)
+    task_seeds = [int(np.random.SeedSequence([seed, i]).generate_state(1)[0]) for i in range(num_tasks)]
+    show = progress and sys.stderr.isatty()
+    out = {}
+    for name in policies:
+        policy = MakePolicy(name, scenario, pim_config)
+        results = []
+        for i, (task, task_seed) in enumerate(zip(tasks, task_seeds)):
+            results.append(RunTask(policy, task, delta_m, max_trials, task_seed))
+            if show:
+                _progress(name, i + 1, num_tasks)
+        out[name] = Summarize(results, insertable, max_trials)
+    return out
+
+
+def _progress(name: str, done: int, total: int, width: int = 30) -> None:
+    filled = width * done // total
+    sys.stderr.write(f"\r{name:>7} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def FormatPimBench(results: dict) -> str:
+    """A markdown table of RunPimBench results (attempts, rates in %, times in ms)."""
+    header = (
+        "| policy | success % | attempts (success) | attempts (capped) | give-up % (non-ins.) "
+        "| attempts to give up | false give-up % | t median ms | t p95 ms |"
+    )
+    rows = [header, "|" + "---|" * 9]
+    for name, m in results.items():
+        rows.append(
+            f"| {name} | {100 * m['success_rate']:.1f} | {m['mean_attempts_success']:.2f} "
+            f"| {m['mean_attempts_capped']:.2f} | {100 * m['uninsertable_given_up_rate']:.1f} "
+            f"| {m['mean_attempts_to_give_up']:.2f} | {100 * m['false_give_up_rate']:.1f} "
+            f"| {1e3 * m['t_comp_median_s']:.2f} | {1e3 * m['t_comp_p95_s']:.2f} |"
+        )
+    return "\n".join(rows)
+

@@ -1,0 +1,464 @@
+"""Probabilistic Inference Module (paper Sec. IV-C, eq. 4): where to try the next insertion.
+
+Pure numpy core; a Drake LeafSystem wraps these policies elsewhere.
+
+All poses are horizontal socket offsets x (2,) in the board plane, in metres, relative to
+the PERCEIVED nominal pose. A task is the unknown pair (board error e = true minus
+perceived board position, pin-axis offsets d_k); an attempt at x succeeds iff
+|x + d_k - e| <= delta for every pin k (components.feasible_offsets). Samples of a task
+are stored as (e, c) with the tip offsets c_k = d_k - e, because feasibility depends on c
+only: x is feasible iff |x + c_k| <= delta for all k.
+
+PIM estimates P(x) = P(x feasible | every failed pose infeasible) with samples from the
+prior (e ~ N(0, diag(sigma_x², sigma_y²)), d ~ DefectModel) that are consistent with the
+history, and maximizes it with CMA-ES. Baselines: a Gaussian random policy, an
+Archimedean spiral, and a dense-grid maximizer of the same posterior (the reference).
+"""
+
+import dataclasses
+import math
+import pickle
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import cma
+import numpy as np
+import scipy.optimize
+
+from drake_insert.components import BoardSpec, ComponentSpec, DefectModel, tolerance_m
+
+
+@dataclass
+class Proposal:
+    """The next pose to try and what the policy believes about it."""
+
+    xy_m: np.ndarray  # (2,) socket offset relative to the perceived nominal pose
+    success_probability: float  # the policy's estimate in [0, 1]; nan if it has none
+    uninsertable: bool  # the policy gives up: it believes no pose will succeed
+
+
+class AdaptationPolicy(Protocol):
+    def reset(self, seed: int) -> None: ...  # new task; deterministic given seed
+
+    def propose(self) -> Proposal: ...  # next pose to try
+
+    def report_failure(self, xy_m: np.ndarray) -> None: ...  # the last tried pose collided
+
+
+@dataclass
+class PimConfig:
+    """PIM parameters. The first six are the paper's Table I (defaults from there)."""
+
+    num_samples: int = 500  # Nsmp: history-consistent samples kept in the posterior
+    num_generations: int = 10  # Ngen: CMA-ES generations per proposal
+    population_size: int = 50  # Npop: CMA-ES population (poses evaluated per generation)
+    num_elite: int = 15  # Nelite: CMA-ES parents (option CMA_mu), at most population_size
+    sigma_x_m: float = 0.0003  # Σx: assumed std of the true nominal pose about the perceived one (m)
+    sigma_y_m: float = 0.0003  # Σy: same along y (m)
+    # Give up when the best pose found has an estimated success probability below this.
+    uninsertable_probability_threshold: float = 0.035
+    # Samples whose feasible-region centres are scored to start CMA-ES (the nominal pose
+    # is always scored too); the objective is piecewise constant, so the start matters.
+    num_candidates: int = 64
+    # Initial CMA-ES step, as a fraction of the tolerance delta (dimensionless).
+    cma_sigma0_per_tolerance: float = 0.5
+    # Replenishment after a failure: prior draws tried by rejection, in multiples of
+    # num_samples (dimensionless); the rest are duplicates of survivors moved by MCMC.
+    rejection_budget_per_sample: float = 4.0
+    num_move_sweeps: int = 5  # MCMC sweeps over the duplicated samples
+    # Random-walk step of the board-error MCMC move, as a fraction of sigma_x/y (dimensionless).
+    move_step_per_sigma: float = 0.5
+
+    def __post_init__(self):
+        for name in ("num_samples", "num_generations", "population_size", "num_elite", "num_move_sweeps"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"PimConfig.{name}: {getattr(self, name)!r} must be an integer >= 1")
+        if self.population_size < 2:
+            raise ValueError(f"PimConfig.population_size: {self.population_size!r} must be >= 2 (CMA-ES)")
+        if min(self.sigma_x_m, self.sigma_y_m) < 0:
+            raise ValueError(f"PimConfig.sigma_x_m/sigma_y_m: ({self.sigma_x_m}, {self.sigma_y_m}) must be >= 0")
+        if not 0.0 <= self.uninsertable_probability_threshold <= 1.0:
+            raise ValueError(
+                f"PimConfig.uninsertable_probability_threshold: {self.uninsertable_probability_threshold!r} "
+                "must be a probability in [0, 1]"
+            )
+
+    @property
+    def sigma_xy_m(self) -> np.ndarray:
+        return np.array([self.sigma_x_m, self.sigma_y_m], dtype=float)
+
+
+# Paper Table I, "Result" column: the PIM parameters learned by SLM (Σ kept at the default).
+PAPER_LEARNED_PIM = dict(num_samples=334, num_generations=2, population_size=44, num_elite=15)
+
+
+@dataclass
+class ToleranceModel:
+    """PIM's generative model of one task: board error e ~ N(0, diag(sigma²)) (the true
+    nominal pose about the perceived one) and pin offsets d ~ DefectModel."""
+
+    delta_m: float
+    sigma_xy_m: np.ndarray  # (2,)
+    defects: DefectModel
+    num_pins: int
+
+    def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """n prior samples: board errors (n, 2) and tip offsets c = d - e (n, num_pins, 2)."""
+        board_error_m = rng.standard_normal((n, 2)) * self.sigma_xy_m
+        pin_offsets_m = self.defects.sample_pin_offsets_m(self.num_pins, rng, size=n)
+        return board_error_m, pin_offsets_m - board_error_m[:, None, :]
+
+    def board_error_log_density(self, board_error_m: np.ndarray) -> np.ndarray:
+        """Unnormalized log prior density of board errors (n, 2); axes with sigma 0 are
+        held at 0 by every move, so they are left out."""
+        scale = np.where(self.sigma_xy_m > 0, self.sigma_xy_m, 1.0)
+        return -0.5 * np.sum((board_error_m / scale) ** 2, axis=-1)
+
+    def feasible(self, xy_m: np.ndarray, tip_offsets_m: np.ndarray) -> np.ndarray:
+        """(M, N): whether each pose xy (M, 2) succeeds for each sample with tip offsets c
+        (N, num_pins, 2). This is components.feasible_offsets with the board error folded
+        into c, evaluated pin by pin on contiguous (M, N) arrays: numpy reductions over the
+        short pin and xy axes are several times slower. Every probability and consistency
+        test goes through here, so they agree to the last bit."""
+        x, y = np.asarray(xy_m, float)[:, 0:1], np.asarray(xy_m, float)[:, 1:2]
+        cx, cy = np.ascontiguousarray(tip_offsets_m[..., 0].T), np.ascontiguousarray(tip_offsets_m[..., 1].T)
+        ok = np.ones((len(x), tip_offsets_m.shape[0]), dtype=bool)
+        dx, dy, inside = np.empty(ok.shape), np.empty(ok.shape), np.empty(ok.shape, dtype=bool)
+        for k in range(tip_offsets_m.shape[1]):
+            np.add(x, cx[k], out=dx)
+            np.add(y, cy[k], out=dy)
+            np.multiply(dx, dx, out=dx)
+            np.multiply(dy, dy, out=dy)
+            np.add(dx, dy, out=dx)
+            ok &= np.less_equal(dx, self.delta_m * self.delta_m, out=inside)
+        return ok
+
+    def consistent(self, tip_offsets_m: np.ndarray, failed_xy_m: np.ndarray) -> np.ndarray:
+        """(N,) whether each sample (N, num_pins, 2) makes every failed pose (F, 2) infeasible."""
+        return ~np.any(self.feasible(failed_xy_m, tip_offsets_m), axis=0)
+
+
+@dataclass
+class TolerancePosterior:
+    """The task posterior given the failed poses, as num_samples history-consistent samples.
+
+    After each failure the samples for which the failed pose was feasible are dropped, and
+    the set is refilled: first by rejection from the prior (exact, in vectorized batches,
+    within a budget), then by resample-move: duplicates of surviving samples moved by a
+    few Metropolis-Hastings sweeps whose target is prior × 1[consistent with the history],
+    so the estimate does not collapse onto a few samples as failures accumulate. If no
+    sample explains the history, `exhausted` is set and every probability is 0."""
+
+    model: ToleranceModel
+    num_samples: int
+    rejection_budget_per_sample: float
+    num_move_sweeps: int
+    move_step_m: np.ndarray  # (2,) random-walk std of the board-error move
+    board_error_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (N, 2)
+    tip_offsets_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  # (N, num_pins, 2)
+    failed_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (F, 2)
+    exhausted: bool = False
+
+    @classmethod
+    def FromConfig(cls, config: PimConfig, component: ComponentSpec, board: BoardSpec, defects: DefectModel):
+        model = ToleranceModel(tolerance_m(component, board), config.sigma_xy_m, defects, component.num_pins)
+        return cls(
+            model=model,
+            num_samples=int(config.num_samples),
+            rejection_budget_per_sample=config.rejection_budget_per_sample,
+            num_move_sweeps=int(config.num_move_sweeps),
+            move_step_m=config.move_step_per_sigma * config.sigma_xy_m,
+        )
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Forgets the history and draws num_samples from the prior."""
+        self.board_error_m, self.tip_offsets_m = self.model.sample(self.num_samples, rng)
+        self.failed_xy_m = np.zeros((0, 2))
+        self.exhausted = False
+
+    def condition(self, failed_xy_m: np.ndarray, rng: np.random.Generator) -> None:
+        """Adds failed poses (F, 2) to the history, drops the samples they contradict and
+        refills the set to num_samples."""
+        failed_xy_m = np.asarray(failed_xy_m, float).reshape(-1, 2)
+        self.failed_xy_m = np.vstack([self.failed_xy_m, failed_xy_m])
+        keep = self.model.consistent(self.tip_offsets_m, failed_xy_m)
+        self.board_error_m, self.tip_offsets_m = self.board_error_m[keep], self.tip_offsets_m[keep]
+        self._refill_by_rejection(rng)
+        self._refill_by_moves(rng)
+        self.exhausted = len(self.board_error_m) == 0
+
+    def success_probability(self, xy_m: np.ndarray) -> np.ndarray:
+        """Estimated P(success) at poses (..., 2): the fraction of history-consistent
+        samples for which the pose is feasible (exactly 0 at every failed pose)."""
+        xy = np.asarray(xy_m, float)
+        flat = xy.reshape(-1, 2)
+        if self.exhausted or len(flat) == 0:
+            return np.zeros(xy.shape[:-1])
+        chunk = max(1, 2**20 // max(1, len(self.board_error_m)))  # keeps (M, N) temporaries ~8 MB
+        p = np.concatenate(
+            [np.mean(self.model.feasible(flat[i : i + chunk], self.tip_offsets_m), axis=1) for i in range(0, len(flat), chunk)]
+        )
+        return p.reshape(xy.shape[:-1])
+
+    def feasible_region_centres_m(self, index: np.ndarray) -> np.ndarray:
+        """(len(index), 2) a central pose of the feasible set of samples `index`: the
+        bounding-box centre of their hole discs (centres -c_k); exactly e without bent pins."""
+        centres = -self.tip_offsets_m[index]
+        return 0.5 * (centres.min(axis=1) + centres.max(axis=1))
+
+    def grid_success_probability(self, origin_m: np.ndarray, spacing_m: float, shape: tuple[int, int]) -> np.ndarray:
+        """P(success) at every point origin + (i, j) * spacing of a grid of `shape`.
+
+        A sample can only be feasible inside the disc of radius delta about its first hole
+        centre -c_0, so only the square patch of grid points around it is tested, pin by pin
+        on the separable squared distances (dx² (n, P) + dy² (n, P) -> (n, P, P)); the
+        feasible points are counted with bincount. Same arithmetic as `feasible`."""
+        counts = np.zeros(shape[0] * shape[1])
+        n = len(self.board_error_m)
+        if self.exhausted or n == 0:
+            return counts.reshape(shape)
+        r = int(math.ceil(self.model.delta_m / spacing_m + 0.5))
+        steps = np.arange(-r, r + 1)
+        chunk = max(1, 2**20 // len(steps) ** 2)
+        for start in range(0, n, chunk):
+            tips = self.tip_offsets_m[start : start + chunk]
+            centre = np.rint((-tips[:, 0] - origin_m) / spacing_m).astype(int)  # (n, 2) grid index
+            gx = origin_m[0] + (centre[:, 0:1] + steps) * spacing_m  # (n, P) grid x of the patch
+            gy = origin_m[1] + (centre[:, 1:2] + steps) * spacing_m
+            ok = np.ones((len(tips), len(steps), len(steps)), dtype=bool)
+            for k in range(tips.shape[1]):
+                dx, dy = gx + tips[:, k, 0:1], gy + tips[:, k, 1:2]
+                ok &= (dx * dx)[:, :, None] + (dy * dy)[:, None, :] <= self.model.delta_m * self.model.delta_m
+            s, a, b = np.nonzero(ok)
+            ix, iy = centre[s, 0] + steps[a], centre[s, 1] + steps[b]
+            inside = (ix >= 0) & (ix < shape[0]) & (iy >= 0) & (iy < shape[1])
+            counts += np.bincount(ix[inside] * shape[1] + iy[inside], minlength=counts.size)
+        return (counts / n).reshape(shape)
+
+    def _refill_by_rejection(self, rng: np.random.Generator) -> None:
+        budget = int(self.rejection_budget_per_sample * self.num_samples)
+        batch = self.num_samples
+        while len(self.board_error_m) < self.num_samples and budget > 0:
+            e, c = self.model.sample(min(batch, budget), rng)
+            budget -= len(e)
+            ok = np.flatnonzero(self.model.consistent(c, self.failed_xy_m))
+            ok = ok[: self.num_samples - len(self.board_error_m)]
+            self.board_error_m = np.concatenate([self.board_error_m, e[ok]])
+            self.tip_offsets_m = np.concatenate([self.tip_offsets_m, c[ok]])
+
+    def _refill_by_moves(self, rng: np.random.Generator) -> None:
+        n_have = len(self.board_error_m)
+        deficit = self.num_samples - n_have
+        if deficit <= 0 or n_have == 0:
+            return
+        pick = rng.integers(n_have, size=deficit)
+        e, c = self.board_error_m[pick], self.tip_offsets_m[pick]
+        for _ in range(self.num_move_sweeps):
+            e, c = self._move_board_error(e, c, rng)
+            c = self._move_one_pin(e, c, rng)
+        self.board_error_m = np.concatenate([self.board_error_m, e])
+        self.tip_offsets_m = np.concatenate([self.tip_offsets_m, c])
+
+    def _move_board_error(self, e, c, rng):
+        """Random-walk Metropolis on e with d held fixed (c = d - e shifts with it)."""
+        e_new = e + rng.standard_normal(e.shape) * self.move_step_m
+        c_new = c + (e - e_new)[:, None, :]
+        log_ratio = self.model.board_error_log_density(e_new) - self.model.board_error_log_density(e)
+        accept = (np.log(rng.random(len(e))) < log_ratio) & self.model.consistent(c_new, self.failed_xy_m)
+        return np.where(accept[:, None], e_new, e), np.where(accept[:, None, None], c_new, c)
+
+    def _move_one_pin(self, e, c, rng):
+        """One random pin per sample redrawn from its prior (an independence proposal from
+        the prior, so the Metropolis-Hastings ratio is just the consistency indicator)."""
+        rows = np.arange(len(e))
+        k = rng.integers(self.model.num_pins, size=len(e))
+        d_new = self.model.defects.sample_pin_offsets_m(1, rng, size=len(e))[:, 0]
+        c_new = c.copy()
+        c_new[rows, k] = d_new - e
+        accept = self.model.consistent(c_new, self.failed_xy_m)
+        return np.where(accept[:, None, None], c_new, c)
+
+
+class _NormalSampler:
+    """The standard-normal source handed to CMA-ES as its `randn` option, so that it draws
+    from a seeded generator of ours instead of the global numpy state."""
+
+    def __init__(self):
+        self.rng = np.random.default_rng(0)
+
+    def __call__(self, *shape: int) -> np.ndarray:
+        return self.rng.standard_normal(shape)
+
+
+class _PosteriorPolicy:
+    """What PimPolicy and GreedyReferencePolicy share: the posterior, the failure history
+    (conditioned on lazily, at the next propose, so that the time of propose() is the whole
+    computation per attempt), and the give-up rule."""
+
+    def __init__(self, config: PimConfig, posterior: TolerancePosterior):
+        self.config = config
+        self.posterior = posterior
+        self.rng = np.random.default_rng(0)
+        self._pending_failures_m: list[np.ndarray] = []
+        self.reset(0)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.posterior.reset(self.rng)
+        self._pending_failures_m = []
+
+    def report_failure(self, xy_m: np.ndarray) -> None:
+        self._pending_failures_m.append(np.asarray(xy_m, float).reshape(2).copy())
+
+    @property
+    def history_unexplained(self) -> bool:
+        """True when no sample of the model explains the failures seen so far."""
+        self._condition_on_pending()
+        return self.posterior.exhausted
+
+    def success_probability(self, xy_m: np.ndarray) -> np.ndarray:
+        """Estimated P(success) at poses (..., 2) given every failure reported so far."""
+        self._condition_on_pending()
+        return self.posterior.success_probability(xy_m)
+
+    def propose(self) -> Proposal:
+        self._condition_on_pending()
+        if self.posterior.exhausted:
+            return Proposal(np.zeros(2), 0.0, True)
+        xy_m, p = self._maximize()
+        return Proposal(xy_m, p, p < self.config.uninsertable_probability_threshold)
+
+    def _maximize(self) -> tuple[np.ndarray, float]:
+        raise NotImplementedError
+
+    def _condition_on_pending(self) -> None:
+        if self._pending_failures_m:
+            self.posterior.condition(np.array(self._pending_failures_m), self.rng)
+            self._pending_failures_m = []
+
+
+class PimPolicy(_PosteriorPolicy):
+    """PIM: argmax over x of the sampled eq. (4), found with CMA-ES.
+
+    CMA-ES starts at the best of a cheap candidate set (the nominal pose and the
+    feasible-region centres of num_candidates samples) with step sigma0 ~ delta, and
+    returns the best pose evaluated. It runs in normalized coordinates x = x0 + sigma0 * z,
+    so every search starts from the same state (mean 0, step 1): one CMAEvolutionStrategy
+    is built per policy and kept pickled (8 kB), and each search unpickles it (~0.5 ms),
+    because its constructor (option parsing, ~4 ms) would otherwise dominate."""
+
+    def __init__(self, config: PimConfig, component: ComponentSpec, board: BoardSpec, defects: DefectModel):
+        self.sigma0_m = config.cma_sigma0_per_tolerance * tolerance_m(component, board)
+        options = {
+            "popsize": int(config.population_size),
+            "CMA_mu": int(min(config.num_elite, config.population_size)),
+            "maxiter": int(config.num_generations),
+            "randn": _NormalSampler(),
+            "verbose": -9,
+        }
+        self._cma_start = pickle.dumps(cma.CMAEvolutionStrategy(np.zeros(2), 1.0, options))
+        super().__init__(config, TolerancePosterior.FromConfig(config, component, board, defects))
+
+    def _maximize(self) -> tuple[np.ndarray, float]:
+        post = self.posterior
+        n_cand = min(self.config.num_candidates, len(post.board_error_m))
+        chosen = self.rng.choice(len(post.board_error_m), size=n_cand, replace=False)
+        candidates = np.vstack([np.zeros((1, 2)), post.feasible_region_centres_m(chosen)])
+        p = post.success_probability(candidates)
+        best = int(np.argmax(p))
+        best_xy, best_p = candidates[best], float(p[best])
+        x0 = best_xy
+        es = pickle.loads(self._cma_start)
+        es.opts["randn"].rng = np.random.default_rng(self.rng.integers(2**63))
+        for generation in range(self.config.num_generations):
+            z = es.ask()
+            xy = x0 + self.sigma0_m * np.array(z)
+            p = post.success_probability(xy)
+            i = int(np.argmax(p))
+            if p[i] > best_p:
+                best_xy, best_p = xy[i], float(p[i])
+            if generation + 1 < self.config.num_generations:  # the last update would be unused
+                es.tell(z, list(-p))
+        return best_xy.copy(), best_p
+
+
+class GreedyReferencePolicy(_PosteriorPolicy):
+    """The quality reference: maximizes the same posterior as PIM, with many more samples,
+    over a dense grid of spacing grid_spacing_m covering ±(4 sigma + rho_max) about the
+    nominal pose. Slow. Among grid points tied at the maximum it takes the one nearest to
+    their mean, i.e. near the middle of the best plateau rather than on its edge."""
+
+    def __init__(
+        self,
+        config: PimConfig,
+        component: ComponentSpec,
+        board: BoardSpec,
+        defects: DefectModel,
+        num_samples: int = 20000,
+        grid_spacing_m: float = 2e-5,
+    ):
+        ref_config = dataclasses.replace(config, num_samples=num_samples)
+        half_width_m = 4.0 * config.sigma_xy_m + defects.rho_max_m + grid_spacing_m
+        self.grid_spacing_m = grid_spacing_m
+        self.grid_shape = tuple(int(v) for v in 2 * np.ceil(half_width_m / grid_spacing_m) + 1)
+        self.grid_origin_m = -0.5 * (np.array(self.grid_shape) - 1) * grid_spacing_m
+        super().__init__(ref_config, TolerancePosterior.FromConfig(ref_config, component, board, defects))
+
+    def _maximize(self) -> tuple[np.ndarray, float]:
+        p = self.posterior.grid_success_probability(self.grid_origin_m, self.grid_spacing_m, self.grid_shape)
+        best = np.argwhere(p == p.max())
+        middle = best[np.argmin(np.sum((best - best.mean(axis=0)) ** 2, axis=1))]
+        xy = self.grid_origin_m + middle * self.grid_spacing_m
+        return xy, float(self.posterior.success_probability(xy))
+
+
+class RandomPolicy:
+    """The paper's baseline: the nominal pose first, then poses drawn from N(0, diag(sigma²))
+    about it, ignoring the history. Never gives up."""
+
+    def __init__(self, sigma_x_m: float, sigma_y_m: float):
+        self.sigma_xy_m = np.array([sigma_x_m, sigma_y_m], dtype=float)
+        self.reset(0)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.num_proposed = 0
+
+    def propose(self) -> Proposal:
+        xy = np.zeros(2) if self.num_proposed == 0 else self.rng.standard_normal(2) * self.sigma_xy_m
+        self.num_proposed += 1
+        return Proposal(xy, math.nan, False)
+
+    def report_failure(self, xy_m: np.ndarray) -> None:
+        pass
+
+
+class SpiralPolicy:
+    """Archimedean spiral r = pitch * theta / (2 pi) from the nominal pose, with points
+    spaced pitch_m apart along the arc (so with pitch = delta every pose of the covered
+    disc is within about delta / sqrt(2) of a tried one). Never gives up."""
+
+    def __init__(self, pitch_m: float):
+        self.pitch_m = float(pitch_m)
+        self.reset(0)
+
+    def reset(self, seed: int) -> None:
+        self.num_proposed = 0
+
+    def point_m(self, n: int) -> np.ndarray:
+        """The n-th spiral point (n = 0 is the nominal pose): arc length n * pitch."""
+        if n == 0:
+            return np.zeros(2)
+        b = self.pitch_m / (2.0 * np.pi)
+        arc_m = lambda t: 0.5 * b * (t * np.sqrt(1.0 + t * t) + np.arcsinh(t))  # noqa: E731
+        target = n * self.pitch_m
+        theta = scipy.optimize.brentq(lambda t: arc_m(t) - target, 0.0, 2.0 * np.sqrt(target / b) + 1.0)
+        return b * theta * np.array([np.cos(theta), np.sin(theta)])
+
+    def propose(self) -> Proposal:
+        xy = self.point_m(self.num_proposed)
+        self.num_proposed += 1
+        return Proposal(xy, math.nan, False)
+
+    def report_failure(self, xy_m: np.ndarray) -> None:
+        pass

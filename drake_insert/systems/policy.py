@@ -1,0 +1,123 @@
+"""The adaptation-policy interface of SIA as a LeafSystem (paper Fig. 2: PIM ↔ SIA).
+
+SIA reports each failed attempt on its `failed_attempt` output (a running count and the
+failed offset); the policy system conditions its policy on it and publishes the next
+`proposal`. Any object with reset/propose/report_failure (pim.AdaptationPolicy) plugs in:
+PIM, its baselines, or a scripted sequence. A policy that raises or takes longer than its
+time limit yields a proposal carrying a fault, which SIA turns into a safe stop.
+"""
+
+import copy
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+
+from drake_insert.systems.pim import AdaptationPolicy, Proposal
+
+
+@dataclass
+class FailedAttempt:
+    """SIA → policy: `failures` attempts have failed so far, the last one at xy_m."""
+
+    failures: int = 0
+    xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+
+@dataclass
+class ProposalMessage:
+    """Policy → SIA: the next offset to try, after conditioning on `failures_seen` failures."""
+
+    proposal_id: int = -1  # -1: nothing proposed yet
+    failures_seen: int = 0
+    xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    success_probability: float = float("nan")
+    uninsertable: bool = False
+    fault: str = ""  # non-empty: the policy failed (raised, timed out); SIA stops safely
+    compute_s: float = 0.0
+
+
+@dataclass
+class ScriptedPolicy:
+    """Proposes a fixed sequence of offsets (then repeats the last); never gives up."""
+
+    offsets_m: list
+    _index: int = 0
+
+    def reset(self, seed: int) -> None:
+        self._index = 0
+
+    def propose(self) -> Proposal:
+        xy = np.asarray(self.offsets_m[min(self._index, len(self.offsets_m) - 1)], float)
+        return Proposal(xy_m=xy, success_probability=float("nan"), uninsertable=False)
+
+    def report_failure(self, xy_m: np.ndarray) -> None:
+        self._index += 1
+
+
+@dataclass
+class _PolicyState:
+    policy: AdaptationPolicy
+    message: ProposalMessage
+
+
+class AdaptationPolicySystem(LeafSystem):
+    """Wraps an AdaptationPolicy: input `failed_attempt`, output `proposal` (from state)."""
+
+    def __init__(self, policy: AdaptationPolicy, seed: int, period_s: float = 0.005, timeout_s: float = 5.0):
+        super().__init__()
+        self._seed = seed
+        self._timeout_s = timeout_s
+        self.DeclareAbstractInputPort("failed_attempt", AbstractValue.Make(FailedAttempt()))
+        self._state = self.DeclareAbstractState(AbstractValue.Make(_PolicyState(policy, ProposalMessage())))
+        self.DeclareAbstractOutputPort(
+            "proposal",
+            lambda: AbstractValue.Make(ProposalMessage()),
+            lambda context, output: output.set_value(context.get_abstract_state(self._state).get_value().message),
+            prerequisites_of_calc={self.abstract_state_ticket(self._state)},
+        )
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
+
+    def _initialize(self, context, state):
+        current: _PolicyState = context.get_abstract_state(self._state).get_value()
+        policy = copy.deepcopy(current.policy)
+        message = self._call(lambda: (policy.reset(self._seed), policy.propose())[1], 0, 0)
+        state.get_mutable_abstract_state(self._state).set_value(_PolicyState(policy, message))
+
+    def _update(self, context, state):
+        current: _PolicyState = context.get_abstract_state(self._state).get_value()
+        report: FailedAttempt = self.get_input_port(0).Eval(context)
+        if report.failures <= current.message.failures_seen or current.message.fault:
+            return
+        policy = copy.deepcopy(current.policy)
+        xy = np.asarray(report.xy_m, float)
+        message = self._call(
+            lambda: (policy.report_failure(xy), policy.propose())[1],
+            current.message.proposal_id + 1,
+            report.failures,
+        )
+        state.get_mutable_abstract_state(self._state).set_value(_PolicyState(policy, message))
+
+    def _call(self, propose, proposal_id: int, failures_seen: int) -> ProposalMessage:
+        start = time.perf_counter()
+        try:
+            proposal = propose()
+            xy = np.asarray(proposal.xy_m, float).reshape(2)
+            fault = "" if np.all(np.isfinite(xy)) else f"policy proposed a non-finite pose {xy.tolist()}"
+        except Exception as e:  # a policy bug must end in a safe stop, not a crash
+            proposal, xy, fault = None, np.zeros(2), f"policy raised {type(e).__name__}: {e}"
+        compute_s = time.perf_counter() - start
+        if not fault and compute_s > self._timeout_s:
+            fault = f"policy timed out ({compute_s:.3f} s > {self._timeout_s} s)"
+        return ProposalMessage(
+            proposal_id=proposal_id,
+            failures_seen=failures_seen,
+            xy_m=xy,
+            success_probability=float(proposal.success_probability) if proposal else float("nan"),
+            uninsertable=bool(proposal.uninsertable) if proposal else False,
+            fault=fault,
+            compute_s=compute_s,
+        )

@@ -1,0 +1,303 @@
+"""SIA, the safe insertion agent (paper Sec. IV-A, Fig. 3): align above the pose, insert,
+lift on collision and let the policy correct the pose, retry, release.
+
+`SiaLogic` is the state machine as pure functions of (memory, observation, time);
+`SafeInsertionAgent` is the LeafSystem around it. The force is checked at every F/T
+sample (a collision is reacted to within one sample); everything else is decided every
+decision period (10 Hz in the paper). Outputs are copies of state.
+"""
+
+import dataclasses
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_insert.systems.occt import CartesianGoal, OcctStatus
+from drake_insert.systems.policy import FailedAttempt, ProposalMessage
+
+
+class Mode(enum.IntEnum):
+    INIT = 0
+    ALIGN = 1
+    INSERT = 2
+    SAFE = 3
+    RELEASE = 4
+    DONE = 5
+    FAILED = 6
+
+
+# Fig. 3's transitions; anything else in a timeline is a bug.
+ALLOWED_TRANSITIONS = {
+    (Mode.INIT, Mode.ALIGN),
+    (Mode.INIT, Mode.FAILED),
+    (Mode.ALIGN, Mode.INSERT),
+    (Mode.ALIGN, Mode.SAFE),
+    (Mode.ALIGN, Mode.FAILED),
+    (Mode.INSERT, Mode.SAFE),
+    (Mode.INSERT, Mode.RELEASE),
+    (Mode.INSERT, Mode.FAILED),
+    (Mode.SAFE, Mode.ALIGN),
+    (Mode.SAFE, Mode.FAILED),
+    (Mode.RELEASE, Mode.DONE),
+    (Mode.RELEASE, Mode.FAILED),  # a station fault (hardware) can end any mode
+}
+
+
+@dataclass
+class SiaConfig:
+    """SIA settings. alignment_offset_m is Table I's Δz (default 0.015, range [0.005, 0.025])."""
+
+    alignment_offset_m: float = 0.015
+    collision_threshold_N: float = 2.0
+    max_failures: int = 20
+    # Extra height above the alignment pose when lifting after a collision (0: back to x_a).
+    lift_height_m: float = 0.0
+    decision_period_s: float = 0.1
+    release_time_s: float = 0.2
+    # The insertion depth counts as reached within this distance in z.
+    depth_tolerance_m: float = 0.0002
+
+
+@dataclass(frozen=True)
+class CellFrame:
+    """What SIA knows of the cell: where the perceived board is, how deep to insert, and
+    the XY tolerance for success."""
+
+    X_WB_perceived: RigidTransform
+    insertion_depth_m: float
+    xy_tolerance_m: float
+
+    def insertion_pose(self, xy_m: np.ndarray) -> np.ndarray:
+        """x̂*: p_WS for a socket offset xy (board plane, from the perceived nominal pose)."""
+        return self.X_WB_perceived.multiply(np.array([xy_m[0], xy_m[1], -self.insertion_depth_m]))
+
+
+@dataclass
+class Observation:
+    """One look at the inputs."""
+
+    force_N: float
+    p_WS_m: np.ndarray
+    occt: OcctStatus
+    proposal: ProposalMessage
+
+
+@dataclass
+class EpisodeStats:
+    """What SIA broadcasts: the outcome so far and the record of the episode."""
+
+    outcome: str = "running"  # running | success | failed
+    reason: str = ""  # why it failed: max_failures, uninsertable, infeasible: ..., fault: ...
+    attempts: int = 0  # insertion attempts started (INSERT entries)
+    collisions: int = 0  # collisions detected
+    t_insert_s: float = 0.0  # time in INSERT for the final goal
+    timeline: list = field(default_factory=list)  # [(t_s, Mode)]
+    attempted_xy_m: list = field(default_factory=list)  # offsets tried, in order
+    collision_times_s: list = field(default_factory=list)  # detection times
+    success_probabilities: list = field(default_factory=list)  # policy's estimate per attempt
+
+
+@dataclass
+class Memory:
+    """SIA's whole state."""
+
+    mode: Mode = Mode.INIT
+    goal: CartesianGoal | None = None
+    xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    proposal_used: int = -1
+    failed: FailedAttempt = field(default_factory=FailedAttempt)
+    tare_requests: int = 0
+    mode_entered_s: float = 0.0
+    next_decision_s: float = 0.0
+    stats: EpisodeStats = field(default_factory=EpisodeStats)
+
+
+class SiaLogic:
+    """The state machine of Fig. 3 as pure functions that return a new Memory."""
+
+    def __init__(self, config: SiaConfig, cell: CellFrame):
+        self.config = config
+        self.cell = cell
+
+    def alignment_pose(self, xy_m) -> np.ndarray:
+        return self.cell.insertion_pose(xy_m) + np.array([0.0, 0.0, self.config.alignment_offset_m])
+
+    def check_fault(self, memory: Memory, fault: str, t: float) -> Memory:
+        """At every sensor sample: a station fault (the robot was stopped) ends the episode
+        with no further goal."""
+        if not fault or memory.mode in (Mode.DONE, Mode.FAILED):
+            return memory
+        return self._fail(memory, t, f"fault: {fault}")
+
+    def check_force(self, memory: Memory, force_N: float, t: float) -> Memory:
+        """At every sensor sample: a collision while aligning or inserting → SAFE (lift)."""
+        if memory.mode not in (Mode.ALIGN, Mode.INSERT) or not force_N > self.config.collision_threshold_N:
+            return memory
+        m = _copy(memory)
+        m.failed = FailedAttempt(memory.failed.failures + 1, np.array(memory.xy_m, float))
+        m.stats.collisions += 1
+        m.stats.collision_times_s.append(t)
+        lift = self.alignment_pose(memory.xy_m) + np.array([0.0, 0.0, self.config.lift_height_m])
+        return self._enter(m, Mode.SAFE, t, goal=(lift, "lift"))
+
+    def decide(self, memory: Memory, obs: Observation, t: float) -> Memory:
+        """Every decision period: follow the goals, end the episode."""
+        mode = memory.mode
+        if mode in (Mode.DONE, Mode.FAILED):
+            return memory
+        if obs.proposal.fault:
+            return self._fail(memory, t, f"fault: {obs.proposal.fault}")
+        occt_current = memory.goal is not None and obs.occt.goal_id == memory.goal.goal_id
+        if occt_current and obs.occt.state == "infeasible" and mode in (Mode.ALIGN, Mode.INSERT, Mode.SAFE):
+            return self._fail(memory, t, f"infeasible: {obs.occt.reason}")
+        reached = occt_current and obs.occt.state == "reached"
+
+        if mode == Mode.INIT:
+            return self._start_attempt(memory, obs.proposal, t) if obs.proposal.proposal_id >= 0 else memory
+        if mode == Mode.ALIGN and reached:
+            m = _copy(memory)
+            m.tare_requests += 1  # zero the F/T sensor before each insertion, at rest above the board
+            m.stats.attempts += 1
+            return self._enter(m, Mode.INSERT, t, goal=(self.cell.insertion_pose(memory.xy_m), "insert"))
+        if mode == Mode.INSERT and reached:
+            goal = memory.goal.p_WS_m
+            xy_error = np.linalg.norm(obs.p_WS_m[:2] - goal[:2])
+            if abs(obs.p_WS_m[2] - goal[2]) <= self.config.depth_tolerance_m and xy_error <= self.cell.xy_tolerance_m:
+                m = _copy(memory)
+                m.stats.t_insert_s = t - memory.mode_entered_s
+                return self._enter(m, Mode.RELEASE, t)
+            return memory
+        if mode == Mode.SAFE and reached:
+            if memory.failed.failures >= self.config.max_failures:
+                return self._fail(memory, t, "max_failures")
+            proposal = obs.proposal
+            if proposal.failures_seen >= memory.failed.failures and proposal.proposal_id > memory.proposal_used:
+                return self._start_attempt(memory, proposal, t)
+            return memory
+        if mode == Mode.RELEASE and t - memory.mode_entered_s >= self.config.release_time_s - 1e-9:
+            m = _copy(memory)
+            m.stats.outcome = "success"
+            return self._enter(m, Mode.DONE, t)
+        return memory
+
+    def _start_attempt(self, memory: Memory, proposal: ProposalMessage, t: float) -> Memory:
+        if proposal.uninsertable:
+            return self._fail(memory, t, "uninsertable")
+        m = _copy(memory)
+        m.xy_m = np.asarray(proposal.xy_m, float).copy()
+        m.proposal_used = proposal.proposal_id
+        m.stats.attempted_xy_m.append(m.xy_m.tolist())
+        m.stats.success_probabilities.append(float(proposal.success_probability))
+        return self._enter(m, Mode.ALIGN, t, goal=(self.alignment_pose(m.xy_m), "align"))
+
+    def _fail(self, memory: Memory, t: float, reason: str) -> Memory:
+        m = _copy(memory)
+        m.stats.outcome, m.stats.reason = "failed", reason
+        return self._enter(m, Mode.FAILED, t)
+
+    @staticmethod
+    def _enter(m: Memory, mode: Mode, t: float, goal=None) -> Memory:
+        if goal is not None:
+            p, phase = goal
+            next_id = 1 if m.goal is None else m.goal.goal_id + 1
+            m.goal = CartesianGoal(p_WS_m=np.asarray(p, float), phase=phase, goal_id=next_id)
+        m.mode = mode
+        m.mode_entered_s = t
+        m.stats.timeline.append((t, mode))
+        return m
+
+
+def _copy(memory: Memory) -> Memory:
+    """A new Memory whose lists can be appended to without touching the old one."""
+    stats = dataclasses.replace(
+        memory.stats,
+        timeline=list(memory.stats.timeline),
+        attempted_xy_m=list(memory.stats.attempted_xy_m),
+        collision_times_s=list(memory.stats.collision_times_s),
+        success_probabilities=list(memory.stats.success_probabilities),
+    )
+    return dataclasses.replace(memory, stats=stats)
+
+
+def TimelineViolations(timeline) -> list:
+    """Transitions in a timeline that Fig. 3 does not allow."""
+    modes = [Mode(m) for _, m in timeline]
+    return [(a.name, b.name) for a, b in zip(modes[:-1], modes[1:]) if (a, b) not in ALLOWED_TRANSITIONS]
+
+
+class SafeInsertionAgent(LeafSystem):
+    """SIA as a LeafSystem.
+
+    Inputs:  tared_wrench (6: [f; τ]), tool_pose (RigidTransform X_WS), occt_status
+             (OcctStatus), proposal (ProposalMessage), fault (optional str: a station
+             fault, non-empty → FAILED "fault: <text>").
+    Outputs: goal (CartesianGoal, for OCCT), failed_attempt (FailedAttempt, for the policy),
+             tare_request (1-vector counter, for the F/T sensor), mode (1-vector, Mode),
+             episode (EpisodeStats)."""
+
+    def __init__(self, config: SiaConfig, cell: CellFrame, p_WS_start_m: np.ndarray, force_period_s: float):
+        super().__init__()
+        self._logic = SiaLogic(config, cell)
+        self._decision_period_s = config.decision_period_s
+        start_goal = CartesianGoal(p_WS_m=np.asarray(p_WS_start_m, float), phase="align", goal_id=0)
+        initial = Memory(goal=start_goal, stats=EpisodeStats(timeline=[(0.0, Mode.INIT)]))
+        self._memory = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self._wrench = self.DeclareVectorInputPort("tared_wrench", 6)
+        self._pose = self.DeclareAbstractInputPort("tool_pose", AbstractValue.Make(RigidTransform()))
+        self._occt = self.DeclareAbstractInputPort("occt_status", AbstractValue.Make(OcctStatus("idle", "", -1, 0, 0.0)))
+        self._proposal = self.DeclareAbstractInputPort("proposal", AbstractValue.Make(ProposalMessage()))
+        # Optional: the hardware station's fault ("" while healthy); unconnected means healthy.
+        self._fault = self.DeclareAbstractInputPort("fault", AbstractValue.Make(""))
+        ticket = {self.abstract_state_ticket(self._memory)}
+
+        def memory(context) -> Memory:
+            return context.get_abstract_state(self._memory).get_value()
+
+        self.DeclareAbstractOutputPort(
+            "goal", lambda: AbstractValue.Make(start_goal), lambda c, o: o.set_value(memory(c).goal), prerequisites_of_calc=ticket
+        )
+        self.DeclareAbstractOutputPort(
+            "failed_attempt", lambda: AbstractValue.Make(FailedAttempt()), lambda c, o: o.set_value(memory(c).failed), prerequisites_of_calc=ticket
+        )
+        self.DeclareVectorOutputPort(
+            "tare_request", 1, lambda c, o: o.SetFromVector([memory(c).tare_requests]), prerequisites_of_calc=ticket
+        )
+        self.DeclareVectorOutputPort("mode", 1, lambda c, o: o.SetFromVector([int(memory(c).mode)]), prerequisites_of_calc=ticket)
+        self.DeclareAbstractOutputPort(
+            "episode", lambda: AbstractValue.Make(EpisodeStats()), lambda c, o: o.set_value(memory(c).stats), prerequisites_of_calc=ticket
+        )
+        # One event at the sensor rate checks the force; every decision period it also decides.
+        self.DeclarePeriodicUnrestrictedUpdateEvent(force_period_s, 0.0, self._update)
+
+    @property
+    def logic(self) -> SiaLogic:
+        return self._logic
+
+    def _update(self, context, state):
+        memory: Memory = context.get_abstract_state(self._memory).get_value()
+        if memory.mode in (Mode.DONE, Mode.FAILED):
+            return
+        t = context.get_time()
+        fault = self._fault.Eval(context) if self._fault.HasValue(context) else ""
+        if fault:
+            state.get_mutable_abstract_state(self._memory).set_value(self._logic.check_fault(memory, fault, t))
+            return
+        force_N = float(np.linalg.norm(self._wrench.Eval(context)[:3]))
+        updated = self._logic.check_force(memory, force_N, t)
+        if t >= memory.next_decision_s - 1e-9:
+            observation = Observation(
+                force_N=force_N,
+                p_WS_m=self._pose.Eval(context).translation(),
+                occt=self._occt.Eval(context),
+                proposal=self._proposal.Eval(context),
+            )
+            updated = self._logic.decide(updated, observation, t)
+            if updated is memory:
+                updated = dataclasses.replace(memory)
+            updated.next_decision_s = memory.next_decision_s + self._decision_period_s
+        if updated is not memory:
+            state.get_mutable_abstract_state(self._memory).set_value(updated)

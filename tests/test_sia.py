@@ -1,0 +1,86 @@
+"""SIA's state machine: pure-logic tests (no Diagram) and closed-loop episodes (full physics)."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+
+from drake_insert.systems.occt import OcctStatus
+from drake_insert.systems.policy import ProposalMessage
+from drake_insert.systems.sia import CellFrame, Memory, Mode, Observation, SiaConfig, SiaLogic, TimelineViolations
+
+CELL = CellFrame(RigidTransform([0.65, 0.2, 0.1]), insertion_depth_m=0.0025, xy_tolerance_m=0.0002)
+
+
+def _obs(memory, state="reached", p=None, proposal=None, force_N=0.0):
+    goal = memory.goal
+    return Observation(
+        force_N=force_N,
+        p_WS_m=np.array(goal.p_WS_m if p is None else p, float),
+        occt=OcctStatus(state, "", goal.goal_id, 1, 0.0),
+        proposal=proposal or ProposalMessage(proposal_id=0, failures_seen=0, xy_m=np.zeros(2)),
+    )
+
+
+@pytest.fixture
+def logic():
+    return SiaLogic(SiaConfig(), CELL)
+
+
+def _start(logic, proposal=None):
+    from drake_insert.systems.occt import CartesianGoal
+
+    m = Memory(goal=CartesianGoal(np.array([0.65, 0.2, 0.125]), "align", 0))
+    return logic.decide(m, _obs(m, "idle", proposal=proposal), 0.0)
+
+
+def test_align_then_insert_then_release_then_done(logic):
+    m = _start(logic)
+    assert m.mode == Mode.ALIGN
+    assert m.goal.p_WS_m == pytest.approx(CELL.insertion_pose(np.zeros(2)) + [0, 0, 0.015])
+    m = logic.decide(m, _obs(m), 0.5)
+    assert m.mode == Mode.INSERT and m.tare_requests == 1 and m.stats.attempts == 1
+    assert m.goal.p_WS_m == pytest.approx(CELL.insertion_pose(np.zeros(2)))
+    m = logic.decide(m, _obs(m), 1.7)
+    assert m.mode == Mode.RELEASE and m.stats.t_insert_s == pytest.approx(1.2)
+    m = logic.decide(m, _obs(m), 1.9)
+    assert m.mode == Mode.DONE and m.stats.outcome == "success"
+    assert TimelineViolations(m.stats.timeline) == []
+
+
+def test_collision_lifts_reports_and_retries_with_the_new_proposal(logic):
+    m = logic.decide(_start(logic), _obs(_start(logic)), 0.5)  # INSERT
+    assert logic.check_force(m, 1.9, 0.6) is m  # below the 2 N threshold: nothing happens
+    m = logic.check_force(m, 2.5, 0.6)
+    assert m.mode == Mode.SAFE and m.stats.collisions == 1 and m.failed.failures == 1
+    assert m.goal.phase == "lift" and m.goal.p_WS_m[2] == pytest.approx(CELL.insertion_pose(np.zeros(2))[2] + 0.015)
+    # Lifted, but the policy has not answered this failure yet: wait.
+    stale = ProposalMessage(proposal_id=0, failures_seen=0, xy_m=np.zeros(2))
+    assert logic.decide(m, _obs(m, proposal=stale), 0.9).mode == Mode.SAFE
+    fresh = ProposalMessage(proposal_id=1, failures_seen=1, xy_m=np.array([0.0001, 0.0]))
+    m = logic.decide(m, _obs(m, proposal=fresh), 1.0)
+    assert m.mode == Mode.ALIGN and m.xy_m == pytest.approx([0.0001, 0.0])
+    assert TimelineViolations(m.stats.timeline) == []
+
+
+def test_terminates_on_max_failures_uninsertable_infeasible_and_fault(logic):
+    m = logic.decide(_start(logic), _obs(_start(logic)), 0.5)
+    m = logic.check_force(m, 3.0, 0.6)
+    m.failed.failures = logic.config.max_failures
+    assert logic.decide(m, _obs(m), 1.0).stats.reason == "max_failures"
+    gave_up = ProposalMessage(proposal_id=0, failures_seen=0, xy_m=np.zeros(2), uninsertable=True)
+    assert _start(logic, gave_up).stats.reason == "uninsertable"
+    m = _start(logic)
+    failed = logic.decide(m, _obs(m, state="infeasible"), 0.3)
+    assert failed.mode == Mode.FAILED and failed.stats.reason.startswith("infeasible")
+    broken = ProposalMessage(proposal_id=0, failures_seen=0, xy_m=np.zeros(2), fault="policy raised")
+    assert logic.decide(m, _obs(m, proposal=broken), 0.3).stats.reason.startswith("fault")
+
+
+def test_insert_not_counted_as_done_when_off_in_xy(logic):
+    m = logic.decide(_start(logic), _obs(_start(logic)), 0.5)
+    off = m.goal.p_WS_m + [0.0003, 0.0, 0.0]
+    assert logic.decide(m, _obs(m, p=off), 1.0).mode == Mode.INSERT
+
+
+def test_timeline_violations_are_found():
+    assert TimelineViolations([(0, Mode.INIT), (1, Mode.INSERT)]) == [("INIT", "INSERT")]

@@ -1,0 +1,286 @@
+"""An in-process fake UR robot behind ur_rtde's API: the CI test double of the hardware path.
+
+`FakeUrRobot` implements the subset of rtde_control.RTDEControlInterface and
+rtde_receive.RTDEReceiveInterface that UrRtdeDriver uses, with ur_rtde's method names and
+signatures (one object serves as both), and `read_wrench()` of an external F/T sensor. It
+opens no connection, starts no thread and never reads the wall clock: it advances to the
+Drake time that the driver passes to `advance_to` at every cycle.
+
+What it models:
+- joints: first-order tracking of the servoJ target (time_constant_s); a target takes effect
+  latency_s after it was received. A stop (servoStop, a scripted stop, the robot-side
+  watchdog) halts the joints where they are.
+- contact: the perceived board's top surface is a plane; when the tool point S is below it
+  and farther than hole_tolerance_m (in the board's xy) from the true hole-grid centre
+  (hole_offset_m from the perceived one), the board pushes S up with k · penetration. Within
+  the tolerance the pins enter the holes and there is no force.
+- F/T: getActualTCPForce() is that force at S along the base axes, plus ft_bias_N, minus the
+  reading at the last zeroFtSensor(); read_wrench() is the same wrench in the sensor frame F,
+  biased and never zeroed (an external sensor).
+- scripted faults (FakeFault, times on the robot's clock): a protective or emergency stop
+  (latched); read errors (every getter raises) and stale data (getters return the sample
+  frozen at the window's start, the clock included) for duration_s; a host stall: the robot's
+  clock runs on for duration_s while the host is away, so the driver's next cycle comes
+  duration_s late in robot time and the robot-side watchdog (setWatchdog) stops the robot.
+- records: every servoJ received as (robot time, q), every stop as (robot time, cause),
+  every zeroFtSensor() time.
+The robot's clock is the Drake time plus the host stalls so far.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+
+from drake_insert.arm import FT_SENSOR_WELD, SOCKET_FRAME
+
+FAULT_KINDS = ("protective_stop", "emergency_stop", "read_error", "stale_data", "host_stall")
+STOP_BITS = {"protective_stop": 1 << 2, "emergency_stop": (1 << 6) | (1 << 7)}  # getSafetyStatusBits()
+NORMAL_MODE_BIT = 1 << 0
+POWER_ON, PROGRAM_RUNNING = 1 << 0, 1 << 1  # getRobotStatus()
+JOINT_RANGE_RAD = 2 * math.pi  # the UR's ±360° joints: isJointsWithinSafetyLimits
+
+
+@dataclass
+class FakeFault:
+    """A scripted fault: `kind` (one of FAULT_KINDS) from start_s (robot clock); duration_s is
+    the window of read_error and stale_data and the length of a host_stall (stops latch)."""
+
+    kind: str = "protective_stop"
+    start_s: float = 0.0
+    duration_s: float = 0.0
+
+
+@dataclass
+class FakeUrConfig:
+    """The fake robot of --dry-run and the tests."""
+
+    time_constant_s: float = 0.01
+    latency_s: float = 0.008
+    board_stiffness_N_m: float = 5000.0
+    hole_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0])  # true − perceived, board xy
+    hole_tolerance_m: float = 0.0002
+    ft_bias_N: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    faults: list[FakeFault] = field(default_factory=list)
+
+
+def ValidateFakeUrConfig(c: FakeUrConfig) -> None:
+    """Raises ValueError "field: value is not allowed; expected ..." for a bad setting."""
+
+    def require(ok: bool, name: str, value, allowed: str) -> None:
+        if not ok:
+            raise ValueError(f"{name}: {value!r} is not allowed; expected {allowed}")
+
+    require(c.time_constant_s > 0, "time_constant_s", c.time_constant_s, "> 0")
+    require(c.latency_s >= 0, "latency_s", c.latency_s, ">= 0")
+    require(c.board_stiffness_N_m > 0, "board_stiffness_N_m", c.board_stiffness_N_m, "> 0")
+    require(len(c.hole_offset_m) == 2, "hole_offset_m", c.hole_offset_m, "2 values (x, y)")
+    require(c.hole_tolerance_m >= 0, "hole_tolerance_m", c.hole_tolerance_m, ">= 0")
+    require(len(c.ft_bias_N) == 3, "ft_bias_N", c.ft_bias_N, "3 values (x, y, z)")
+    for i, f in enumerate(c.faults):
+        require(f.kind in FAULT_KINDS, f"faults[{i}].kind", f.kind, f"one of {', '.join(FAULT_KINDS)}")
+        require(f.start_s >= 0, f"faults[{i}].start_s", f.start_s, ">= 0")
+        require(f.duration_s >= 0, f"faults[{i}].duration_s", f.duration_s, ">= 0")
+
+
+class FakeUrRobot:
+    """The fake robot (see the module docstring). `commands`, `stops` and `zero_times_s` are
+    its records; everything else is its simulated state."""
+
+    def __init__(self, config: FakeUrConfig, q_initial, arm_plant: MultibodyPlant, X_WB_perceived: RigidTransform):
+        ValidateFakeUrConfig(config)
+        self.config = config
+        self._plant = arm_plant
+        self._plant_context = arm_plant.CreateDefaultContext()
+        self._frame_S = arm_plant.GetFrameByName(SOCKET_FRAME)
+        self._frame_F = arm_plant.GetJointByName(FT_SENSOR_WELD).frame_on_child()
+        self._X_BW = X_WB_perceived.inverse()
+        self._R_WB = X_WB_perceived.rotation()
+        self.time_s = 0.0
+        self.q = np.array(q_initial, float)
+        self.v = np.zeros(6)
+        self._target = self.q.copy()
+        self._pending = []  # [(effective robot time, q)]
+        self._stopped = ""  # cause of a latched stop
+        self._safety_bits = NORMAL_MODE_BIT
+        self._program_running = True
+        self._zero_W = np.zeros(6)
+        self._watchdog_period_s = math.inf
+        self._last_kick_s = 0.0
+        self._stale = None  # the frozen sample of a stale_data window
+        self.connected = True
+        self.commands: list[tuple[float, np.ndarray]] = []
+        self.stops: list[tuple[float, str]] = []
+        self.zero_times_s: list[float] = []
+
+    def Record(self) -> dict:
+        """What the robot received, for a dry run's report."""
+        q = np.array([q for _, q in self.commands]).reshape(-1, 6)
+        steps = np.abs(np.diff(q, axis=0))
+        return {
+            "commands_received": len(self.commands),
+            "max_joint_step_rad": float(steps.max()) if len(steps) else 0.0,
+            "stops": [[t, cause] for t, cause in self.stops],
+            "zero_ft_sensor_times_s": list(self.zero_times_s),
+        }
+
+    # --- the clock -----------------------------------------------------------------------
+
+    def advance_to(self, drake_time_s: float) -> None:
+        """Moves the robot to the Drake time (plus the host stalls that have begun)."""
+        stalls = sum(f.duration_s for f in self.config.faults if f.kind == "host_stall" and f.start_s <= drake_time_s)
+        target_s = drake_time_s + stalls
+        self._apply_events()
+        while self.time_s < target_s:
+            upcoming = [p[0] for p in self._pending] + [self._last_kick_s + self._watchdog_period_s]
+            upcoming += [f.start_s for f in self.config.faults if f.kind in STOP_BITS]
+            t_next = min([target_s] + [t for t in upcoming if t > self.time_s])
+            self._move(t_next - self.time_s)
+            self.time_s = t_next
+            self._apply_events()
+        window = self._window("stale_data")
+        if window and self._stale is None:
+            self._stale = self._sample()
+        elif not window:
+            self._stale = None
+
+    def _move(self, h_s: float) -> None:
+        if self._stopped:
+            self.v = np.zeros(6)
+            return
+        tau = self.config.time_constant_s
+        self.q = self._target + (self.q - self._target) * math.exp(-h_s / tau)
+        self.v = (self._target - self.q) / tau
+
+    def _apply_events(self) -> None:
+        while self._pending and self._pending[0][0] <= self.time_s:
+            self._target = self._pending.pop(0)[1]
+        for f in self.config.faults:
+            if f.kind in STOP_BITS and f.start_s <= self.time_s and not self._stopped:
+                self._safety_bits = STOP_BITS[f.kind]
+                self._halt(f.kind)
+        if not self._stopped and self.time_s >= self._last_kick_s + self._watchdog_period_s:
+            self._program_running = False  # ur_rtde's watchdog ends the control script
+            self._halt("watchdog")
+
+    def _halt(self, cause: str) -> None:
+        self._stopped = cause
+        self._pending.clear()
+        self._target = self.q.copy()
+        self.v = np.zeros(6)
+        self.stops.append((self.time_s, cause))
+
+    def _window(self, kind: str) -> bool:
+        return any(f.kind == kind and f.start_s <= self.time_s < f.start_s + f.duration_s for f in self.config.faults)
+
+    # --- what the robot measures ---------------------------------------------------------
+
+    def contact_force_W(self, q) -> np.ndarray:
+        """The board's force on the tool point S at q (N, world)."""
+        X_WS, _ = self._fk(q)
+        p_BS = self._X_BW.multiply(X_WS.translation())
+        penetration_m = -p_BS[2]
+        xy_error_m = np.linalg.norm(p_BS[:2] - np.asarray(self.config.hole_offset_m))
+        if penetration_m <= 0 or xy_error_m <= self.config.hole_tolerance_m:
+            return np.zeros(3)
+        return self._R_WB.multiply(np.array([0.0, 0.0, self.config.board_stiffness_N_m * penetration_m]))
+
+    def _fk(self, q) -> tuple[RigidTransform, RigidTransform]:
+        self._plant.SetPositions(self._plant_context, q)
+        return self._frame_S.CalcPoseInWorld(self._plant_context), self._frame_F.CalcPoseInWorld(self._plant_context)
+
+    def _sample(self) -> dict:
+        f_W = self.contact_force_W(self.q)
+        bias = np.asarray(self.config.ft_bias_N, float)
+        X_WS, X_WF = self._fk(self.q)
+        R_FW = X_WF.rotation().inverse()
+        tau_F = R_FW.multiply(np.cross(X_WS.translation() - X_WF.translation(), f_W))
+        return {
+            "time_s": self.time_s,
+            "q": self.q.copy(),
+            "v": self.v.copy(),
+            "tcp_raw_W": np.concatenate([f_W + bias, np.zeros(3)]),
+            "wrench_F": np.concatenate([R_FW.multiply(f_W) + bias, tau_F]),
+            "safety_bits": self._safety_bits,
+            "robot_status": POWER_ON | (PROGRAM_RUNNING if self._program_running else 0),
+        }
+
+    def _read(self, key: str):
+        if not self.connected:
+            raise RuntimeError("not connected to the robot")
+        if self._window("read_error"):
+            raise RuntimeError("no data received from the robot (fake read_error)")
+        sample = self._stale if self._stale is not None else self._sample()
+        if key == "tcp_W":
+            return (sample["tcp_raw_W"] - self._zero_W).tolist()
+        value = sample[key]
+        return value.tolist() if isinstance(value, np.ndarray) else value
+
+    # --- rtde_receive.RTDEReceiveInterface ----------------------------------------------------
+
+    def getTimestamp(self) -> float:
+        return self._read("time_s")
+
+    def getActualQ(self) -> list[float]:
+        return self._read("q")
+
+    def getActualQd(self) -> list[float]:
+        return self._read("v")
+
+    def getActualTCPForce(self) -> list[float]:
+        return self._read("tcp_W")
+
+    def getSafetyStatusBits(self) -> int:
+        return self._read("safety_bits")
+
+    def getRobotStatus(self) -> int:
+        return self._read("robot_status")
+
+    # --- an external F/T sensor -------------------------------------------------------------
+
+    def read_wrench(self) -> list[float]:
+        return self._read("wrench_F")
+
+    # --- rtde_control.RTDEControlInterface ----------------------------------------------------
+
+    def servoJ(self, q, speed, acceleration, time, lookahead_time, gain) -> bool:
+        if not 0.03 <= lookahead_time <= 0.2 or not 100 <= gain <= 2000:
+            raise ValueError(f"servoJ: lookahead_time {lookahead_time} or gain {gain} out of range")
+        if self._stopped or not self._program_running or not self.connected:
+            return False
+        self.commands.append((self.time_s, np.array(q, float)))
+        self._pending.append((self.time_s + self.config.latency_s, np.array(q, float)))
+        return True
+
+    def servoStop(self, a: float = 10.0) -> bool:
+        self.stops.append((self.time_s, "servoStop"))
+        self._pending.clear()
+        self._target = self.q.copy()
+        self.v = np.zeros(6)
+        return True
+
+    def isJointsWithinSafetyLimits(self, q) -> bool:
+        q = np.asarray(q, float)
+        return bool(np.all(np.isfinite(q)) and np.all(np.abs(q) <= JOINT_RANGE_RAD))
+
+    def zeroFtSensor(self) -> bool:
+        self._zero_W = np.asarray(self._sample()["tcp_raw_W"], float)
+        self.zero_times_s.append(self.time_s)
+        return True
+
+    def setWatchdog(self, min_frequency: float = 10.0) -> bool:
+        self._watchdog_period_s = 1.0 / min_frequency
+        self._last_kick_s = self.time_s
+        return True
+
+    def kickWatchdog(self) -> bool:
+        self._last_kick_s = self.time_s
+        return True
+
+    def stopScript(self) -> None:
+        self._program_running = False
+
+    def disconnect(self) -> None:
+        self.connected = False

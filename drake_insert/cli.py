@@ -127,10 +127,19 @@ def _cmd_bench(args) -> int:
     _check_output_path(args.json, "--json")
     results = {}
     only = args.only
+    scenario = LoadScenario(args.scenario, args.set)
     if only in ("sim", "all"):
         from drake_insert.bench_sim import BenchSim
 
-        results["sim"] = BenchSim(LoadScenario(args.scenario, args.set), repeats=args.repeats)
+        results["sim"] = BenchSim(scenario, repeats=args.repeats)
+    if only in ("occt", "all"):
+        from drake_insert.bench_occt import BenchOcct
+
+        results["occt"] = BenchOcct(scenario=scenario)
+    if only in ("slm", "all"):
+        from drake_insert.learning.bench import BenchSlm
+
+        results["slm"] = BenchSlm()
     for section, figures in results.items():
         print(f"[{section}]")
         for key, value in figures.items():
@@ -138,6 +147,57 @@ def _cmd_bench(args) -> int:
     if args.json:
         flat = {k: v for figures in results.values() for k, v in figures.items()}
         WriteJsonAtomically(args.json, flat)
+    return 0
+
+
+def _cmd_pim_bench(args) -> int:
+    from drake_insert.episode import ApplyParams
+    from drake_insert.pim_bench import POLICY_NAMES, FormatPimBench, RunPimBench
+
+    _check_output_path(args.json, "--json")
+    if args.tasks < 1:
+        raise ScenarioError(f"--tasks: {args.tasks} is not allowed; expected an integer >= 1")
+    scenario = ApplyParams(LoadScenario(args.scenario, args.set), _load_params(args.params))
+    policies = list(POLICY_NAMES) if args.policy == "all" else [args.policy]
+    results = RunPimBench(scenario, policies, args.tasks, args.seed if args.seed is not None else 0, scenario.pim)
+    print(FormatPimBench(results))
+    if args.json:
+        WriteJsonAtomically(args.json, {"tasks": args.tasks, "seed": args.seed or 0, "policies": results})
+    return 0
+
+
+def _cmd_learn(args) -> int:
+    from drake_insert.learning.cmaes import Learn, LearnConfig
+    from drake_insert.learning.executors import MakeExecutor
+    from drake_insert.learning.objectives import MakeObjective
+
+    LoadScenario(args.scenario, args.set)  # fail fast on a bad scenario, before any worker starts
+    if args.generations < 1:
+        raise ScenarioError(f"--generations: {args.generations} is not allowed; expected an integer >= 1")
+    if args.popsize is not None and args.popsize < 2:
+        raise ScenarioError(f"--popsize: {args.popsize} is not allowed; expected an integer >= 2")
+    if not 0.0 < args.range_fraction <= 1.0:
+        raise ScenarioError(f"--range-fraction: {args.range_fraction} is not allowed; expected a fraction in (0, 1]")
+    initial = _load_params(args.init)
+    config = LearnConfig(
+        group=args.group,
+        generations=args.generations,
+        popsize=args.popsize,
+        seed=args.seed if args.seed is not None else 0,
+        initial_params=initial,
+        fine_tune=bool(args.init) or args.group == "all",
+        range_fraction=args.range_fraction,
+    )
+    objective = MakeObjective(args.group, args.scenario, args.set, num_tasks=args.tasks, num_episodes=args.episodes)
+    executor = MakeExecutor(args.executor, args.workers, args.ray_address)
+    result = Learn(objective, config, args.out, executor=executor, resume=args.resume)
+    print(f"best reward {result.best_reward:.4g} (generation {result.best_generation}, candidate {result.best_index})")
+    for name, value in result.best_params.items():
+        print(f"  {name:<24} {value}")
+    from drake_insert.learning.figures import PlotLearning
+
+    PlotLearning(args.out)
+    print(f"wrote {args.out}/evaluations.csv, generations.csv, best_params.yaml, figures")
     return 0
 
 
@@ -162,10 +222,34 @@ def MakeParser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="benchmarks that print figures (medians, side-by-side ratios)")
     _add_scenario_arguments(bench)
-    bench.add_argument("--only", choices=["sim", "all"], default="all")
+    bench.add_argument("--only", choices=["sim", "occt", "slm", "all"], default="all")
     bench.add_argument("--repeats", type=int, default=3)
     bench.add_argument("--json", metavar="OUT.json", help="write the figures as JSON")
     bench.set_defaults(run=_cmd_bench)
+
+    pim = sub.add_parser("pim-bench", help="PIM and its baselines on the geometric task simulator")
+    _add_scenario_arguments(pim)
+    pim.add_argument("--policy", choices=["pim", "random", "spiral", "greedy", "all"], default="all")
+    pim.add_argument("--tasks", type=int, default=500)
+    pim.add_argument("--params", metavar="PARAMS.yaml", help="Table I parameters (e.g. best_params.yaml from learn)")
+    pim.add_argument("--json", metavar="OUT.json", help="write the metrics as JSON")
+    pim.set_defaults(run=_cmd_pim_bench)
+
+    learn = sub.add_parser("learn", help="SLM: CMA-ES over a Table I parameter group")
+    _add_scenario_arguments(learn)
+    learn.add_argument("--group", choices=["low", "pim", "all"], required=True)
+    learn.add_argument("--generations", type=int, default=10)
+    learn.add_argument("--popsize", type=int, default=None)
+    learn.add_argument("--executor", choices=["serial", "process", "ray"], default="process")
+    learn.add_argument("--workers", type=int, default=None, help="default: one per core")
+    learn.add_argument("--ray-address", default=None, help="join an existing Ray cluster (default: start a local one)")
+    learn.add_argument("--out", default="out/learn", help="run directory (default: %(default)s)")
+    learn.add_argument("--resume", action="store_true", help="continue the run in --out")
+    learn.add_argument("--init", metavar="PARAMS.yaml", help="start from these parameters (fine-tune mode)")
+    learn.add_argument("--range-fraction", type=float, default=0.2, help="fine-tune box, fraction of each range")
+    learn.add_argument("--tasks", type=int, default=100, help="pim group: tasks per evaluation")
+    learn.add_argument("--episodes", type=int, default=1, help="low/all groups: episodes per evaluation")
+    learn.set_defaults(run=_cmd_learn)
     return parser
 
 

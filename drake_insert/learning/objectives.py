@@ -33,7 +33,7 @@ class PimObjective:
     num_tasks: int = 100
     task_seed: int = 2024
     max_trials: int = 20
-    metric_names: tuple = ("success_rate", "mean_trials", "t_comp_s", "uninsertable_tasks")
+    metric_names: tuple = ("success_rate", "mean_trials", "t_comp_s")
 
     def tasks(self):
         from drake_insert.components import tolerance_m
@@ -65,14 +65,12 @@ class PimObjective:
             trials.append(result.attempts)
             successes.append(result.success)
             t_comp.append(t)
-        uninsertable = sum(not task.insertable(delta) for task in tasks)
         return Evaluation(
             reward=float(np.mean(rewards)),
             metrics={
                 "success_rate": float(np.mean(successes)),
                 "mean_trials": float(np.mean(trials)),
                 "t_comp_s": float(np.mean(t_comp)),
-                "uninsertable_tasks": float(uninsertable),
             },
         )
 

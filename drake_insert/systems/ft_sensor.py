@@ -52,11 +52,13 @@ class FtSensor(LeafSystem):
         self._model = model
         self.DeclareAbstractInputPort("reaction_forces", AbstractValue.Make([SpatialForce()] * plant.num_joints()))
         self.DeclareVectorInputPort("tare_request", 1)
-        # State: [tick, tare counter, tare offset (6), raw (6), reading (6)].
-        self._state = self.DeclareDiscreteState(np.zeros(2 + 18))
+        # State: [tick, tare counter, tare offset (6), raw (6)] and the reading (6), whose
+        # output port is computed in C++ (no Python call per evaluation).
+        self._state = self.DeclareDiscreteState(np.zeros(2 + 12))
+        self._reading = self.DeclareDiscreteState(np.zeros(6))
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / rate_hz, 0.0, self._sample)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
-        self.DeclareVectorOutputPort("tared_wrench", 6, self._calc_reading, {self.all_state_ticket()})
+        self.DeclareStateOutputPort("tared_wrench", self._reading)
         self.DeclareVectorOutputPort("raw_wrench", 6, self._calc_raw, {self.all_state_ticket()})
 
     def _raw(self, context) -> np.ndarray:
@@ -69,26 +71,24 @@ class FtSensor(LeafSystem):
     def _initialize(self, context, discrete_state):
         # The plant's sampled reaction forces are only valid after its first step, so the
         # start-up tare is pending (counter NaN) until the first sample after t = 0.
-        x = np.concatenate([[0.0, np.nan], np.zeros(12), self._model.corrupt(np.zeros(6), np.zeros(6), 0)])
-        discrete_state.get_mutable_vector().SetFromVector(x)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(np.concatenate([[0.0, np.nan], np.zeros(12)]))
+        discrete_state.get_mutable_vector(self._reading).SetFromVector(self._model.corrupt(np.zeros(6), np.zeros(6), 0))
 
     def _sample(self, context, discrete_state):
-        x = context.get_discrete_state_vector().get_value()
-        tick, counter, offset, reading = int(x[0]) + 1, x[1], x[2:8], x[14:20]
-        raw = self._raw(context)
+        x = context.get_discrete_state(self._state).get_value()
+        tick, counter, offset = int(x[0]) + 1, x[1], x[2:8]
         if np.isnan(counter) and context.get_time() == 0.0:
             return  # no valid reaction force yet: the reading stays zero until the start-up tare
+        raw = self._raw(context)
         requested = self._tare_counter(context)
         if requested != counter:  # NaN != anything: the start-up tare
             counter, offset = requested, raw
-        reading = self._model.corrupt(raw - offset, reading, tick)
-        discrete_state.get_mutable_vector().SetFromVector(np.concatenate([[tick, counter], offset, raw, reading]))
-
-    def _calc_reading(self, context, output: BasicVector):
-        output.SetFromVector(context.get_discrete_state_vector().get_value()[14:20])
+        previous = context.get_discrete_state(self._reading).get_value()
+        discrete_state.get_mutable_vector(self._state).SetFromVector(np.concatenate([[tick, counter], offset, raw]))
+        discrete_state.get_mutable_vector(self._reading).SetFromVector(self._model.corrupt(raw - offset, previous, tick))
 
     def _calc_raw(self, context, output: BasicVector):
-        output.SetFromVector(context.get_discrete_state_vector().get_value()[8:14])
+        output.SetFromVector(context.get_discrete_state(self._state).get_value()[8:14])
 
 
 class ContactForceMonitor(LeafSystem):

@@ -2,16 +2,17 @@
 
 The core (`TrajectorySampler`) is plain Python: it receives trajectories, lets each one
 take effect `latency_s` after it was sent, and samples the one in effect at a tick. The
-LeafSystem latches a sample at every controller tick (125 Hz on a CB3) into discrete
-state and outputs a smooth desired state between ticks (the sample extrapolated with its
-velocity and acceleration), which an inverse-dynamics controller tracks.
+LeafSystem latches a sample (q, q̇, q̈) at every controller tick (125 Hz on a CB3) into
+discrete state and holds it until the next tick, as the UR controller holds a servoJ
+setpoint; an inverse-dynamics controller tracks it with the velocity and acceleration fed
+forward.
 """
 
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 from pydrake.trajectories import PiecewisePolynomial
 
 
@@ -74,25 +75,23 @@ class TrajectorySampler:
 
 class SimUrDriver(LeafSystem):
     """Input `joint_trajectory` (abstract PiecewisePolynomial, absolute time); outputs
-    `desired_state` (q, q̇) and `desired_acceleration` for the joint controller."""
+    `desired_state` (q, q̇) and `desired_acceleration` for the joint controller, held
+    between controller ticks as the UR controller holds its servo setpoint."""
 
     def __init__(self, q_initial: np.ndarray, rate_hz: float = 125.0, latency_s: float = 0.008):
         super().__init__()
-        self._q_initial = np.asarray(q_initial, float)
-        n = len(self._q_initial)
-        self._n = n
-        self._period_s = 1.0 / rate_hz
-        self.DeclareAbstractInputPort(
-            "joint_trajectory", AbstractValue.Make(ConstantJointTrajectory(self._q_initial))
-        )
-        # Discrete sample latched at the last tick: [t_k, q_k, v_k, a_k].
-        self._sample = self.DeclareDiscreteState(np.concatenate([[0.0], self._q_initial, np.zeros(2 * n)]))
+        q_initial = np.asarray(q_initial, float)
+        n = len(q_initial)
+        self.DeclareAbstractInputPort("joint_trajectory", AbstractValue.Make(ConstantJointTrajectory(q_initial)))
+        self._desired_state = self.DeclareDiscreteState(np.concatenate([q_initial, np.zeros(n)]))
+        self._desired_acceleration = self.DeclareDiscreteState(np.zeros(n))
         self._sampler = self.DeclareAbstractState(
-            AbstractValue.Make(TrajectorySampler(latency_s, ConstantJointTrajectory(self._q_initial)))
+            AbstractValue.Make(TrajectorySampler(latency_s, ConstantJointTrajectory(q_initial)))
         )
-        self.DeclarePeriodicUnrestrictedUpdateEvent(self._period_s, 0.0, self._tick)
-        self.DeclareVectorOutputPort("desired_state", 2 * n, self._calc_desired_state, {self.time_ticket(), self.all_state_ticket()})
-        self.DeclareVectorOutputPort("desired_acceleration", n, self._calc_desired_acceleration, {self.all_state_ticket()})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(1.0 / rate_hz, 0.0, self._tick)
+        # State output ports are computed in C++: no Python call per plant step.
+        self.DeclareStateOutputPort("desired_state", self._desired_state)
+        self.DeclareStateOutputPort("desired_acceleration", self._desired_acceleration)
 
     def _tick(self, context, state):
         now = context.get_time()
@@ -103,20 +102,8 @@ class SimUrDriver(LeafSystem):
         sampler.receive(self.get_input_port(0).Eval(context), now)
         q, v, a = sampler.sample(now)
         state.get_mutable_abstract_state(self._sampler).set_value(sampler)
-        state.get_mutable_discrete_state(self._sample).set_value(np.concatenate([[now], q, v, a]))
-
-    def _latched(self, context):
-        x = context.get_discrete_state(self._sample).get_value()
-        n = self._n
-        return x[0], x[1 : 1 + n], x[1 + n : 1 + 2 * n], x[1 + 2 * n :]
-
-    def _calc_desired_state(self, context, output: BasicVector):
-        t_k, q, v, a = self._latched(context)
-        dt = min(max(context.get_time() - t_k, 0.0), self._period_s)
-        output.SetFromVector(np.concatenate([q + v * dt + 0.5 * a * dt * dt, v + a * dt]))
-
-    def _calc_desired_acceleration(self, context, output: BasicVector):
-        output.SetFromVector(self._latched(context)[3])
+        state.get_mutable_discrete_state(self._desired_state).set_value(np.concatenate([q, v]))
+        state.get_mutable_discrete_state(self._desired_acceleration).set_value(a)
 
     def commands_received(self, context) -> int:
         """How many distinct trajectories this driver has received (for tests and reports)."""

@@ -24,8 +24,9 @@ from drake_insert.scenario import Scenario
 from drake_insert.station import CellPoses, MakeStation, SampleComponentInstance
 from drake_insert.systems.occt import Occt
 from drake_insert.systems.pim import AdaptationPolicy
-from drake_insert.systems.policy import AdaptationPolicySystem
+from drake_insert.systems.policy import AdaptationPolicySystem, FaultyPolicy
 from drake_insert.systems.sia import CellFrame, Mode, SafeInsertionAgent
+from drake_insert.viz import InsertionVisualizer
 
 
 def ApplyParams(scenario: Scenario, params: dict | None) -> Scenario:
@@ -41,6 +42,19 @@ def ApplyParams(scenario: Scenario, params: dict | None) -> Scenario:
         section = dataclasses.replace(getattr(updated, group), **{attribute: value})
         setattr(updated, group, section)
     return updated
+
+
+def SafeContactSpeed(scenario: Scenario, high_force_N: float = 5.0) -> float:
+    """The fastest contact approach whose overshoot during the collision reaction keeps the
+    force below high_force_N: the arm keeps moving for the reaction time (sensor samples,
+    OCCT's poll, the controller tick and the command latency with its jitter) and each metre
+    of overshoot compresses the grasp by a metre. A safety governor on OCCT's contact phase."""
+    d = scenario.driver
+    reaction_s = (
+        d.latency_s + d.latency_jitter_s + 1.0 / d.rate_hz + 2.0 / scenario.ft_sensor.rate_hz + scenario.occt.goal_poll_period_s
+    )
+    margin_N = high_force_N - scenario.sia.collision_threshold_N
+    return max(margin_N, 0.1) / (scenario.gripper.grasp_stiffness_N_m * reaction_s)
 
 
 @dataclass
@@ -72,12 +86,23 @@ def BuildInsertionDiagram(
     station, poses = (station_factory or MakeStation)(scenario, meshcat=meshcat, instance=instance)
     builder.AddNamedSystem("station", station)
     arm_plant, _ = MakeArmPlant(scenario.component)
-    occt = builder.AddNamedSystem("occt", Occt(arm_plant, scenario.occt, poses.R_WS, poses.q_start))
+    occt_config = dataclasses.replace(
+        scenario.occt,
+        contact=dataclasses.replace(
+            scenario.occt.contact, max_velocity_m_s=min(scenario.occt.contact.max_velocity_m_s, SafeContactSpeed(scenario))
+        ),
+    )
+    occt = builder.AddNamedSystem(
+        "occt", Occt(arm_plant, occt_config, poses.R_WS, poses.q_start, scenario.faults.planner_infeasible_goal_id)
+    )
     cell = CellFrame(poses.X_WB_perceived, scenario.task.insertion_depth_m, tolerance_m(scenario.component, scenario.board))
     sia = builder.AddNamedSystem(
         "sia", SafeInsertionAgent(scenario.sia, cell, poses.p_WS_start_m, 1.0 / scenario.ft_sensor.rate_hz)
     )
     policy = policy or MakePolicy(scenario.policy.name, scenario, scenario.pim)
+    if scenario.faults.policy_fault:
+        faults = scenario.faults
+        policy = FaultyPolicy(policy, faults.policy_fault, faults.policy_fault_after_failures, 1.5 * scenario.policy.timeout_s)
     policy_system = builder.AddNamedSystem(
         "policy", AdaptationPolicySystem(policy, seed, scenario.policy.period_s, scenario.policy.timeout_s)
     )
@@ -92,6 +117,12 @@ def BuildInsertionDiagram(
     builder.Connect(policy_system.GetOutputPort("proposal"), sia.GetInputPort("proposal"))
     if station.HasOutputPort("fault"):
         builder.Connect(station.GetOutputPort("fault"), sia.GetInputPort("fault"))
+    if meshcat is not None:
+        viz = builder.AddNamedSystem("insertion_visualizer", InsertionVisualizer(meshcat, poses.X_WB_perceived, cell.xy_tolerance_m))
+        builder.Connect(sia.GetOutputPort("mode"), viz.GetInputPort("mode"))
+        builder.Connect(occt.GetOutputPort("cartesian_trajectory"), viz.GetInputPort("cartesian_trajectory"))
+        builder.Connect(policy_system.GetOutputPort("proposal"), viz.GetInputPort("proposal"))
+        builder.Connect(policy_system.GetOutputPort("belief"), viz.GetInputPort("belief"))
     period = scenario.episode.log_period_s
     logs = {
         "contact_force_W": LogVectorOutput(station.GetOutputPort("contact_force_W"), builder, period),
@@ -135,10 +166,15 @@ def RunEpisode(
     context = simulator.get_mutable_context()
     sia_context = built.sia.GetMyContextFromRoot(context)
 
+    occt_context = built.occt.GetMyContextFromRoot(context)
+
     def monitor(root_context):
+        # The episode ends once SIA has ended it and the arm is at rest (a failure lifts first).
         stats = built.sia.GetOutputPort("episode").Eval(sia_context)
         if stats.outcome != "running":
-            return EventStatus.ReachedTermination(built.sia, stats.outcome)
+            occt = built.occt.GetOutputPort("status").Eval(occt_context)
+            if occt.state != "tracking":
+                return EventStatus.ReachedTermination(built.sia, stats.outcome)
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)
@@ -150,6 +186,8 @@ def RunEpisode(
     simulator.Initialize()
     simulator.AdvanceTo(scenario.episode.max_sim_time_s)
     wall_s = time.perf_counter() - start
+    if meshcat is not None:  # the final frame: the episode stops between periodic draws
+        built.diagram.ForcedPublish(context)
     return _Report(scenario, built, context, wall_s)
 
 
@@ -190,6 +228,7 @@ def _Report(scenario: Scenario, built: InsertionDiagram, context, wall_s: float)
         "wall_time_s": wall_s,
         "realtime_factor": sim_time_s / wall_s if wall_s > 0 else float("inf"),
         "policy": scenario.policy.name,
+        "faults_injected": InjectedFaults(scenario),
         "timeline": timeline,
         "attempted_xy_m": stats.attempted_xy_m,
         "collision_times_s": stats.collision_times_s,
@@ -198,6 +237,24 @@ def _Report(scenario: Scenario, built: InsertionDiagram, context, wall_s: float)
     return EpisodeResult(
         report, times, forces, logs["tared_wrench"].data().T, p_WS, mode, list(stats.timeline), built.poses, built.instance
     )
+
+
+def InjectedFaults(scenario: Scenario) -> list[str]:
+    """The faults a scenario injects, by name (empty for a nominal cell)."""
+    faults, f, d = [], scenario.ft_sensor, scenario.driver
+    if d.latency_s > 0.008 or d.latency_jitter_s > 0:
+        faults.append(f"command_latency {d.latency_s:.3f}+U(0,{d.latency_jitter_s:.3f}) s")
+    if any(b != 0.0 for b in f.bias_N):
+        faults.append(f"ft_bias {list(f.bias_N)} N")
+    if f.noise_std_N > 0:
+        faults.append(f"ft_noise {f.noise_std_N} N")
+    if f.dropout_probability > 0:
+        faults.append(f"ft_dropout {f.dropout_probability}")
+    if scenario.faults.planner_infeasible_goal_id >= 0:
+        faults.append(f"planner_infeasible goal {scenario.faults.planner_infeasible_goal_id}")
+    if scenario.faults.policy_fault:
+        faults.append(f"policy_{scenario.faults.policy_fault} after {scenario.faults.policy_fault_after_failures} failures")
+    return faults
 
 
 def _SocketPositions(scenario: Scenario, q_samples: np.ndarray) -> np.ndarray:

@@ -49,6 +49,8 @@ class SimDriverConfig:
 
     rate_hz: float = 125.0
     latency_s: float = 0.008
+    # Extra latency per command, U(0, jitter) (fault injection: network jitter).
+    latency_jitter_s: float = 0.0
     kp_per_s2: float = 900.0
     kd_per_s: float = 60.0
 
@@ -84,6 +86,16 @@ class PolicyConfig:
     name: str = "pim"  # pim | random | spiral | greedy
     period_s: float = 0.005  # how often the policy system looks for a new failure
     timeout_s: float = 5.0  # a proposal taking longer is a fault (SIA stops safely)
+
+
+@dataclass
+class FaultConfig:
+    """Faults injected into a simulated episode (F/T bias, noise and dropout are in
+    ft_sensor, command latency and jitter in driver)."""
+
+    planner_infeasible_goal_id: int = -1  # OCCT finds no plan for this SIA goal id (-1: none)
+    policy_fault: str = ""  # "", "raise" or "timeout": the policy fails ...
+    policy_fault_after_failures: int = 1  # ... when proposing after this many failed attempts
 
 
 @dataclass
@@ -130,6 +142,7 @@ class Scenario:
     pim: PimConfig = field(default_factory=PimConfig)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    faults: FaultConfig = field(default_factory=FaultConfig)
     hardware: HardwareConfig = field(default_factory=HardwareConfig)
 
 
@@ -319,6 +332,9 @@ def ValidateScenario(s: Scenario) -> None:
     d = s.driver
     _require(d.rate_hz > 0, "driver.rate_hz", d.rate_hz, "> 0")
     _require(0 <= d.latency_s <= 0.5, "driver.latency_s", d.latency_s, "in [0, 0.5] s")
+    _require(0 <= d.latency_jitter_s <= 0.5, "driver.latency_jitter_s", d.latency_jitter_s, "in [0, 0.5] s")
+    _require(s.faults.policy_fault in ("", "raise", "timeout"), "faults.policy_fault", s.faults.policy_fault, "'', raise or timeout")
+    _require(s.faults.policy_fault_after_failures >= 0, "faults.policy_fault_after_failures", s.faults.policy_fault_after_failures, ">= 0")
     _require(d.kp_per_s2 > 0 and d.kd_per_s > 0, "driver.kp_per_s2", d.kp_per_s2, "> 0 (with kd_per_s > 0)")
     f = s.ft_sensor
     _require(f.rate_hz > 0, "ft_sensor.rate_hz", f.rate_hz, "> 0")

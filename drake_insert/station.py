@@ -138,7 +138,10 @@ def MakeStation(
         ),
     )
     driver = builder.AddNamedSystem(
-        "driver", SimUrDriver(poses.q_start, scenario.driver.rate_hz, scenario.driver.latency_s)
+        "driver",
+        SimUrDriver(
+            poses.q_start, scenario.driver.rate_hz, scenario.driver.latency_s, scenario.driver.latency_jitter_s, scenario.random_seed
+        ),
     )
     builder.Connect(plant.get_state_output_port(arm.ur10), controller.get_input_port_estimated_state())
     builder.Connect(driver.GetOutputPort("desired_state"), controller.get_input_port_desired_state())

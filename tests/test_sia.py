@@ -39,6 +39,11 @@ def test_align_then_insert_then_release_then_done(logic):
     assert m.goal.p_WS_m == pytest.approx(CELL.insertion_pose(np.zeros(2)) + [0, 0, 0.015])
     m = logic.decide(m, _obs(m), 0.5)
     assert m.mode == Mode.INSERT and m.tare_requests == 1 and m.stats.attempts == 1
+    # First sub-goal: 1 mm above the board (2.5 mm depth + 1 mm clearance above x̂*), fast.
+    assert m.goal.phase == "insert"
+    assert m.goal.p_WS_m == pytest.approx(CELL.insertion_pose(np.zeros(2)) + [0, 0, 0.0035])
+    m = logic.decide(m, _obs(m), 1.0)
+    assert m.mode == Mode.INSERT and m.goal.phase == "contact"
     assert m.goal.p_WS_m == pytest.approx(CELL.insertion_pose(np.zeros(2)))
     m = logic.decide(m, _obs(m), 1.7)
     assert m.mode == Mode.RELEASE and m.stats.t_insert_s == pytest.approx(1.2)
@@ -78,6 +83,7 @@ def test_terminates_on_max_failures_uninsertable_infeasible_and_fault(logic):
 
 def test_insert_not_counted_as_done_when_off_in_xy(logic):
     m = logic.decide(_start(logic), _obs(_start(logic)), 0.5)
+    m = logic.decide(m, _obs(m), 1.0)  # the contact sub-goal
     off = m.goal.p_WS_m + [0.0003, 0.0, 0.0]
     assert logic.decide(m, _obs(m, p=off), 1.0).mode == Mode.INSERT
 

@@ -31,7 +31,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_insert.arm import SOCKET_FRAME
 
-PHASES = ("align", "insert", "lift")
+PHASES = ("align", "insert", "contact", "lift")
 LATENCY_MODELS = ("fixed", "measured")
 IK_METHODS = ("newton", "snopt")
 
@@ -61,6 +61,9 @@ class OcctConfig:
     align: PhaseBounds = field(default_factory=lambda: PhaseBounds(0.6, 0.1))
     insert: PhaseBounds = field(default_factory=lambda: PhaseBounds(0.35, 0.07))
     lift: PhaseBounds = field(default_factory=lambda: PhaseBounds(0.6, 0.1))
+    # The last millimetres of an insertion, where the pins meet the board: slow, so that the
+    # overshoot during the collision reaction stays small (see episode.SafeContactSpeed).
+    contact: PhaseBounds = field(default_factory=lambda: PhaseBounds(0.35, 0.01))
     # Largest |dq| of any joint between successive knots (and from the seed to knot 0). A
     # legitimate knot step moves S by at most b_v·dt = 0.1 m/s · 0.2 s = 20 mm, which takes
     # at most ~0.03 rad near the board (0.021 rad measured for 14 mm); leaving the IK branch
@@ -104,7 +107,7 @@ class OcctConfig:
         return 1.0 / self.rate_hz
 
     def bounds(self, phase: str) -> PhaseBounds:
-        return {"align": self.align, "insert": self.insert, "lift": self.lift}[phase]
+        return {"align": self.align, "insert": self.insert, "contact": self.contact, "lift": self.lift}[phase]
 
 
 def ValidateOcctConfig(config: OcctConfig) -> None:
@@ -455,9 +458,13 @@ class CartesianPlanner:
         if not all(np.all(np.isfinite(x)) for x in (p0, v0, goal, q_seed)) or not math.isfinite(t0_s):
             return _infeasible_plan("non-finite start state, goal or seed", nq)
         T, dt = config.num_knots, config.time_step_s
+        bounds = config.bounds(phase)
+        if phase == "contact":  # the slow contact move takes as long as its speed bound needs
+            needed_s = 1.2 * (float(np.max(np.abs(goal - p0))) / bounds.max_velocity_m_s
+                              + bounds.max_velocity_m_s / bounds.max_acceleration_m_s2) + 2.0 * dt
+            T = max(T, int(math.ceil(needed_s / dt)))
         if T < 1:
             return _infeasible_plan(f"horizon {config.horizon_s} s is shorter than one step of {dt} s", nq)
-        bounds = config.bounds(phase)
         qp = self._qp(T)
         qp.update(p0 - goal, v0, dt, bounds, config.v_Q, config.v_S)
         result, e, v, u = qp.solve()
@@ -573,8 +580,11 @@ class Occt(LeafSystem):
     to "infeasible" (with the reason) when an infeasible plan is released.
     """
 
-    def __init__(self, plant: MultibodyPlant, config: OcctConfig, R_WS: RotationMatrix, q_initial):
+    def __init__(self, plant: MultibodyPlant, config: OcctConfig, R_WS: RotationMatrix, q_initial, infeasible_goal_id: int = -1):
+        """infeasible_goal_id: fault injection — the plan for that goal id fails (as a QP or
+        IK without solution would); -1 for none."""
         super().__init__()
+        self._infeasible_goal_id = infeasible_goal_id
         self._planner = CartesianPlanner(plant, config, R_WS)
         self._config = self._planner.config
         self._plant = plant
@@ -634,6 +644,8 @@ class Occt(LeafSystem):
         if goal.phase == "lift" and self._config.lift_from_rest:
             v = np.where(v * (goal.p_WS_m - p) < 0.0, 0.0, v)
         plan = self._planner.plan(p, v, goal.p_WS_m, goal.phase, q, t0_s=t)
+        if goal.goal_id == self._infeasible_goal_id:
+            plan = dataclasses.replace(plan, feasible=False, reason="injected fault: planner without solution")
         latency_s = plan.compute_s if self._config.latency_model == "measured" else self._config.fixed_latency_s
         if plan.feasible:
             joint, cartesian, state, reason = plan.joint_trajectory, plan.cartesian_trajectory, "tracking", ""

@@ -57,6 +57,41 @@ class ScriptedPolicy:
         self._index += 1
 
 
+def _BeliefPoints(policy) -> np.ndarray:
+    """(N, 2) board-plane offsets from policy.belief_points_m(), or none if it has no belief."""
+    if not hasattr(policy, "belief_points_m"):
+        return np.zeros((0, 2))
+    return np.asarray(policy.belief_points_m(), float).reshape(-1, 2)
+
+
+@dataclass
+class FaultyPolicy:
+    """Fault injection: wraps a policy and, on the proposal after `after_failures` failed
+    attempts, raises ("raise") or takes longer than `delay_s` ("timeout")."""
+
+    policy: AdaptationPolicy
+    mode: str
+    after_failures: int
+    delay_s: float
+    _failures: int = 0
+
+    def reset(self, seed: int) -> None:
+        self._failures = 0
+        self.policy.reset(seed)
+
+    def propose(self) -> Proposal:
+        if self._failures >= self.after_failures:
+            if self.mode == "raise":
+                raise RuntimeError("injected policy fault")
+            if self.mode == "timeout":
+                time.sleep(self.delay_s)
+        return self.policy.propose()
+
+    def report_failure(self, xy_m: np.ndarray) -> None:
+        self._failures += 1
+        self.policy.report_failure(xy_m)
+
+
 @dataclass
 class _PolicyState:
     policy: AdaptationPolicy
@@ -64,7 +99,8 @@ class _PolicyState:
 
 
 class AdaptationPolicySystem(LeafSystem):
-    """Wraps an AdaptationPolicy: input `failed_attempt`, output `proposal` (from state)."""
+    """Wraps an AdaptationPolicy: input `failed_attempt`, outputs `proposal` and `belief`
+    (from state)."""
 
     def __init__(self, policy: AdaptationPolicy, seed: int, period_s: float = 0.005, timeout_s: float = 5.0):
         super().__init__()
@@ -76,6 +112,13 @@ class AdaptationPolicySystem(LeafSystem):
             "proposal",
             lambda: AbstractValue.Make(ProposalMessage()),
             lambda context, output: output.set_value(context.get_abstract_state(self._state).get_value().message),
+            prerequisites_of_calc={self.abstract_state_ticket(self._state)},
+        )
+        # For viewers: the policy's belief as (N, 2) board-plane offsets (empty if it has none).
+        self.DeclareAbstractOutputPort(
+            "belief",
+            lambda: AbstractValue.Make(np.zeros((0, 2))),
+            lambda context, output: output.set_value(_BeliefPoints(context.get_abstract_state(self._state).get_value().policy)),
             prerequisites_of_calc={self.abstract_state_ticket(self._state)},
         )
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)

@@ -60,6 +60,9 @@ class SiaConfig:
     release_time_s: float = 0.2
     # The insertion depth counts as reached within this distance in z.
     depth_tolerance_m: float = 0.0002
+    # INSERT runs two sub-goals: down to this height above the board (OCCT phase "insert"),
+    # then slowly to x̂* (phase "contact"), where the pins meet the board.
+    approach_clearance_m: float = 0.001
 
 
 @dataclass(frozen=True)
@@ -126,6 +129,11 @@ class SiaLogic:
     def alignment_pose(self, xy_m) -> np.ndarray:
         return self.cell.insertion_pose(xy_m) + np.array([0.0, 0.0, self.config.alignment_offset_m])
 
+    def approach_pose(self, xy_m) -> np.ndarray:
+        """The first INSERT sub-goal: just above the board, where the slow contact move starts."""
+        height = min(self.cell.insertion_depth_m + self.config.approach_clearance_m, self.config.alignment_offset_m)
+        return self.cell.insertion_pose(xy_m) + np.array([0.0, 0.0, height])
+
     def check_fault(self, memory: Memory, fault: str, t: float) -> Memory:
         """At every sensor sample: a station fault (the robot was stopped) ends the episode
         with no further goal."""
@@ -162,7 +170,11 @@ class SiaLogic:
             m = _copy(memory)
             m.tare_requests += 1  # zero the F/T sensor before each insertion, at rest above the board
             m.stats.attempts += 1
-            return self._enter(m, Mode.INSERT, t, goal=(self.cell.insertion_pose(memory.xy_m), "insert"))
+            return self._enter(m, Mode.INSERT, t, goal=(self.approach_pose(memory.xy_m), "insert"))
+        if mode == Mode.INSERT and reached and memory.goal.phase == "insert":
+            m = _copy(memory)
+            m.goal = CartesianGoal(self.cell.insertion_pose(memory.xy_m), "contact", memory.goal.goal_id + 1)
+            return m
         if mode == Mode.INSERT and reached:
             goal = memory.goal.p_WS_m
             xy_error = np.linalg.norm(obs.p_WS_m[:2] - goal[:2])

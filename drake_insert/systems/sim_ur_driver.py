@@ -8,6 +8,7 @@ setpoint; an inverse-dynamics controller tracks it with the velocity and acceler
 forward.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,12 +60,19 @@ class TrajectorySampler:
     pending: list = field(default_factory=list)  # [(arrival_s, trajectory)]
     last_fingerprint: tuple = ()
     commands_received: int = 0
+    # Each command's latency is latency_s + U(0, latency_jitter_s), deterministic in the seed.
+    latency_jitter_s: float = 0.0
+    seed: int = 0
 
     def receive(self, trajectory: PiecewisePolynomial, now_s: float) -> None:
         fingerprint = _fingerprint(trajectory)
         if fingerprint != self.last_fingerprint:
             self.last_fingerprint = fingerprint
-            self.pending.append((now_s + self.latency_s, trajectory.Clone()))
+            jitter = 0.0
+            if self.latency_jitter_s > 0.0:
+                jitter = np.random.default_rng([self.seed, self.commands_received]).uniform(0.0, self.latency_jitter_s)
+            arrival = max(now_s + self.latency_s + jitter, self.pending[-1][0] if self.pending else 0.0)
+            self.pending.append((arrival, trajectory.Clone()))
             self.commands_received += 1
 
     def sample(self, now_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -78,7 +86,9 @@ class SimUrDriver(LeafSystem):
     `desired_state` (q, q̇) and `desired_acceleration` for the joint controller, held
     between controller ticks as the UR controller holds its servo setpoint."""
 
-    def __init__(self, q_initial: np.ndarray, rate_hz: float = 125.0, latency_s: float = 0.008):
+    def __init__(
+        self, q_initial: np.ndarray, rate_hz: float = 125.0, latency_s: float = 0.008, latency_jitter_s: float = 0.0, seed: int = 0
+    ):
         super().__init__()
         q_initial = np.asarray(q_initial, float)
         n = len(q_initial)
@@ -86,7 +96,9 @@ class SimUrDriver(LeafSystem):
         self._desired_state = self.DeclareDiscreteState(np.concatenate([q_initial, np.zeros(n)]))
         self._desired_acceleration = self.DeclareDiscreteState(np.zeros(n))
         self._sampler = self.DeclareAbstractState(
-            AbstractValue.Make(TrajectorySampler(latency_s, ConstantJointTrajectory(q_initial)))
+            AbstractValue.Make(
+                TrajectorySampler(latency_s, ConstantJointTrajectory(q_initial), latency_jitter_s=latency_jitter_s, seed=seed)
+            )
         )
         self.DeclarePeriodicUnrestrictedUpdateEvent(1.0 / rate_hz, 0.0, self._tick)
         # State output ports are computed in C++: no Python call per plant step.
@@ -96,9 +108,7 @@ class SimUrDriver(LeafSystem):
     def _tick(self, context, state):
         now = context.get_time()
         sampler = context.get_abstract_state(self._sampler).get_value()
-        sampler = TrajectorySampler(
-            sampler.latency_s, sampler.active, list(sampler.pending), sampler.last_fingerprint, sampler.commands_received
-        )
+        sampler = dataclasses.replace(sampler, pending=list(sampler.pending))
         sampler.receive(self.get_input_port(0).Eval(context), now)
         q, v, a = sampler.sample(now)
         state.get_mutable_abstract_state(self._sampler).set_value(sampler)

@@ -15,6 +15,7 @@ from drake_insert.scenario import DEFAULT_SCENARIO, DIAGRAMS_DIR, LoadScenario, 
 
 EXIT_BAD_INPUT = 2
 HARDWARE_SCENARIO = DIAGRAMS_DIR / "hardware_ur10.yaml"
+MESHCAT_WAIT_S = 60.0  # simulate --meshcat: how long to wait for a browser before starting
 
 
 class _Parser(argparse.ArgumentParser):
@@ -71,12 +72,45 @@ def _cmd_simulate(args) -> int:
     from drake_insert.episode import ApplyParams, RunEpisode
 
     _check_output_path(args.report, "--report")
+    _check_output_path(args.record, "--record")
     scenario = ApplyParams(LoadScenario(args.scenario, args.set), _load_params(args.params))
-    result = RunEpisode(scenario, seed=args.seed)
+    meshcat = _StartMeshcat(args.meshcat) if args.meshcat or args.record else None
+    result = RunEpisode(scenario, seed=args.seed, meshcat=meshcat, target_realtime_rate=1.0 if args.meshcat else 0.0)
     _print_report(result.report)
     if args.report:
         WriteJsonAtomically(args.report, result.report)
+    if meshcat is not None:
+        _FinishMeshcat(meshcat, args.meshcat, args.record)
     return 0
+
+
+def _StartMeshcat(live: bool):
+    """Meshcat on localhost, recording; when live, prints its URL and waits for a browser
+    (at most MESHCAT_WAIT_S) so that the episode is seen from its start."""
+    from drake_insert.viz import MakeMeshcat, WaitForBrowser
+
+    meshcat = MakeMeshcat()
+    if live:
+        print(f"meshcat: {meshcat.web_url()}", flush=True)
+        if not WaitForBrowser(meshcat, MESHCAT_WAIT_S):
+            print(f"meshcat: no browser connected within {MESHCAT_WAIT_S:g} s; running anyway", flush=True)
+    meshcat.StartRecording()
+    return meshcat
+
+
+def _FinishMeshcat(meshcat, live: bool, record_path: str | None) -> None:
+    """Publishes the recording (replay controls in the live page), writes it to
+    record_path, and when live keeps serving until Enter (or the end of input)."""
+    from drake_insert.viz import WriteRecording
+
+    if record_path:
+        WriteRecording(meshcat, record_path)
+    else:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+    if live and sys.stdin is not None:
+        print(f"meshcat: the episode and its replay stay at {meshcat.web_url()} until Enter", flush=True)
+        sys.stdin.readline()
 
 
 def _cmd_run(args) -> int:
@@ -209,6 +243,8 @@ def MakeParser() -> argparse.ArgumentParser:
     _add_scenario_arguments(simulate)
     simulate.add_argument("--params", metavar="PARAMS.yaml", help="Table I parameters (e.g. best_params.yaml from learn)")
     simulate.add_argument("--report", metavar="OUT.json", help="write the episode report as JSON")
+    simulate.add_argument("--meshcat", action="store_true", help="serve Meshcat on localhost, print its URL, run in real time")
+    simulate.add_argument("--record", metavar="OUT.html", help="write a self-contained Meshcat replay of the episode")
     simulate.set_defaults(run=_cmd_simulate)
 
     run = sub.add_parser("run", help="run one insertion on the UR10 over ur_rtde (or --dry-run against a fake robot)")

@@ -191,31 +191,38 @@ class FakeUrRobot:
         self._plant.SetPositions(self._plant_context, q)
         return self._frame_S.CalcPoseInWorld(self._plant_context), self._frame_F.CalcPoseInWorld(self._plant_context)
 
-    def _sample(self) -> dict:
+    def _measure(self, key: str):
+        """One measured quantity now (only the wrenches need FK)."""
+        if key == "time_s":
+            return self.time_s
+        if key in ("q", "v"):
+            return getattr(self, key).copy()
+        if key == "safety_bits":
+            return self._safety_bits
+        if key == "robot_status":
+            return POWER_ON | (PROGRAM_RUNNING if self._program_running else 0)
         f_W = self.contact_force_W(self.q)
         bias = np.asarray(self.config.ft_bias_N, float)
-        X_WS, X_WF = self._fk(self.q)
+        if key == "tcp_raw_W":
+            return np.concatenate([f_W + bias, np.zeros(3)])
+        X_WS, X_WF = self._fk(self.q)  # key == "wrench_F"
         R_FW = X_WF.rotation().inverse()
         tau_F = R_FW.multiply(np.cross(X_WS.translation() - X_WF.translation(), f_W))
-        return {
-            "time_s": self.time_s,
-            "q": self.q.copy(),
-            "v": self.v.copy(),
-            "tcp_raw_W": np.concatenate([f_W + bias, np.zeros(3)]),
-            "wrench_F": np.concatenate([R_FW.multiply(f_W) + bias, tau_F]),
-            "safety_bits": self._safety_bits,
-            "robot_status": POWER_ON | (PROGRAM_RUNNING if self._program_running else 0),
-        }
+        return np.concatenate([R_FW.multiply(f_W) + bias, tau_F])
+
+    def _sample(self) -> dict:
+        """Everything measured now (the frozen sample of a stale_data window)."""
+        return {key: self._measure(key) for key in ("time_s", "q", "v", "tcp_raw_W", "wrench_F", "safety_bits", "robot_status")}
 
     def _read(self, key: str):
         if not self.connected:
             raise RuntimeError("not connected to the robot")
         if self._window("read_error"):
             raise RuntimeError("no data received from the robot (fake read_error)")
-        sample = self._stale if self._stale is not None else self._sample()
+        measure = self._stale.get if self._stale is not None else self._measure
         if key == "tcp_W":
-            return (sample["tcp_raw_W"] - self._zero_W).tolist()
-        value = sample[key]
+            return (measure("tcp_raw_W") - self._zero_W).tolist()
+        value = measure(key)
         return value.tolist() if isinstance(value, np.ndarray) else value
 
     # --- rtde_receive.RTDEReceiveInterface ----------------------------------------------------
@@ -266,7 +273,7 @@ class FakeUrRobot:
         return bool(np.all(np.isfinite(q)) and np.all(np.abs(q) <= JOINT_RANGE_RAD))
 
     def zeroFtSensor(self) -> bool:
-        self._zero_W = np.asarray(self._sample()["tcp_raw_W"], float)
+        self._zero_W = self._measure("tcp_raw_W")
         self.zero_times_s.append(self.time_s)
         return True
 

@@ -94,8 +94,14 @@ class FaultyPolicy:
 
 @dataclass
 class _PolicyState:
+    """Never mutated (an update builds a new one around a copied policy), so a Context clone
+    may share it: copying the policy's sample set at every poll would dominate the run time."""
+
     policy: AdaptationPolicy
     message: ProposalMessage
+
+    def __deepcopy__(self, memo):
+        return self
 
 
 class AdaptationPolicySystem(LeafSystem):

@@ -118,6 +118,10 @@ class Memory:
     next_decision_s: float = 0.0
     stats: EpisodeStats = field(default_factory=EpisodeStats)
 
+    def __deepcopy__(self, memo):
+        # SiaLogic never mutates a Memory it is given (it returns copies), so contexts may share it.
+        return self
+
 
 class SiaLogic:
     """The state machine of Fig. 3 as pure functions that return a new Memory."""

@@ -64,6 +64,10 @@ class TrajectorySampler:
     latency_jitter_s: float = 0.0
     seed: int = 0
 
+    def __deepcopy__(self, memo):
+        # The driver replaces its sampler at every tick instead of mutating it: shareable.
+        return self
+
     def receive(self, trajectory: PiecewisePolynomial, now_s: float) -> None:
         fingerprint = _fingerprint(trajectory)
         if fingerprint != self.last_fingerprint:

@@ -311,19 +311,30 @@ class UrRtdeDriver(LeafSystem):
         state.get_mutable_abstract_state(self._state).set_value(new)
 
     def _cycle(self, context, state):
-        """Read, check, command (or stop)."""
+        """Read, check, command (or stop). Any error of the backend is a fault."""
         s = self.state(context)
         if s.fault:
             return  # latched: the robot was stopped when the fault was raised
         t = context.get_time()
-        c, control = self._config, self._backend.control
         if self._backend.advance_to is not None:
             self._backend.advance_to(t)
         try:
-            stamp, q, v, wrench, safety, status = self._read()
+            reading = self._read()
         except Exception as e:  # noqa: BLE001
             self._stop(state, dataclasses.replace(s, fault=f"robot read failed: {e}"))
             return
+        try:
+            new = self._step(context, s, t, *reading)
+        except Exception as e:  # noqa: BLE001
+            new = dataclasses.replace(s, fault=f"robot command failed: {e}")
+        if new.fault:
+            self._stop(state, new)
+        else:
+            state.get_mutable_abstract_state(self._state).set_value(new)
+
+    def _step(self, context, s: DriverState, t: float, stamp, q, v, wrench, safety, status) -> DriverState:
+        """The cycle after a successful read: faults, tare, then the checked command."""
+        c, control = self._config, self._backend.control
         gap_s = stamp - s.robot_time_commanded_s  # NaN before the first command
         fault = f"watchdog: {gap_s:.3f} s since the last command (limit {c.watchdog_s} s)" if gap_s > c.watchdog_s else ""
         fault = fault or SafetyFault(safety, status)
@@ -360,13 +371,9 @@ class UrRtdeDriver(LeafSystem):
                     control.setWatchdog(1.0 / c.watchdog_s)
                 control.kickWatchdog()
                 q_commanded, commanded_s, sent = q_target, stamp, sent + 1
-        new = DriverState(
+        return DriverState(
             q, v, X_WS, wrench_F, f_W, q_commanded, stamp, commanded_s, fresh_since_s, tare_counter, ft_offset, sent, fault
         )
-        if fault:
-            self._stop(state, new)
-        else:
-            state.get_mutable_abstract_state(self._state).set_value(new)
 
     def _stop(self, state, new: DriverState) -> None:
         """Stops servoing (once, when the fault is raised) and latches the fault."""

@@ -103,10 +103,9 @@ class ToleranceModel:
     num_pins: int
 
     def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """n prior samples: board errors (n, 2) and tip offsets c = d - e (n, num_pins, 2)."""
+        """n prior samples: board errors e (n, 2) and pin offsets d (n, num_pins, 2)."""
         board_error_m = rng.standard_normal((n, 2)) * self.sigma_xy_m
-        pin_offsets_m = self.defects.sample_pin_offsets_m(self.num_pins, rng, size=n)
-        return board_error_m, pin_offsets_m - board_error_m[:, None, :]
+        return board_error_m, self.defects.sample_pin_offsets_m(self.num_pins, rng, size=n)
 
     def board_error_log_density(self, board_error_m: np.ndarray) -> np.ndarray:
         """Unnormalized log prior density of board errors (n, 2); axes with sigma 0 are
@@ -138,6 +137,12 @@ class ToleranceModel:
         return ~np.any(self.feasible(failed_xy_m, tip_offsets_m), axis=0)
 
 
+def tip_offsets(board_error_m: np.ndarray, pin_offsets_m: np.ndarray) -> np.ndarray:
+    """c = d - e (n, num_pins, 2): where each pin tip sits relative to its true hole when
+    the socket is at the perceived nominal pose."""
+    return pin_offsets_m - board_error_m[:, None, :]
+
+
 @dataclass
 class TolerancePosterior:
     """The task posterior given the failed poses, as num_samples history-consistent samples.
@@ -154,8 +159,12 @@ class TolerancePosterior:
     rejection_budget_per_sample: float
     num_move_sweeps: int
     move_step_m: np.ndarray  # (2,) random-walk std of the board-error move
-    board_error_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (N, 2)
-    tip_offsets_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  # (N, num_pins, 2)
+    board_error_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (N, 2) e
+    # (N, num_pins, 2) d, each row's bent pins first (pins are exchangeable).
+    pin_offsets_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    # (N, K, 2) c = d - e over the first K pins, K = 1 + the most bent pins of any sample:
+    # the other pins are straight, so their c is bitwise that of an included straight pin.
+    tip_offsets_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
     failed_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (F, 2)
     exhausted: bool = False
 
@@ -172,7 +181,7 @@ class TolerancePosterior:
 
     def reset(self, rng: np.random.Generator) -> None:
         """Forgets the history and draws num_samples from the prior."""
-        self.board_error_m, self.tip_offsets_m = self.model.sample(self.num_samples, rng)
+        self._set_samples(*self.model.sample(self.num_samples, rng))
         self.failed_xy_m = np.zeros((0, 2))
         self.exhausted = False
 
@@ -182,10 +191,11 @@ class TolerancePosterior:
         failed_xy_m = np.asarray(failed_xy_m, float).reshape(-1, 2)
         self.failed_xy_m = np.vstack([self.failed_xy_m, failed_xy_m])
         keep = self.model.consistent(self.tip_offsets_m, failed_xy_m)
-        self.board_error_m, self.tip_offsets_m = self.board_error_m[keep], self.tip_offsets_m[keep]
-        self._refill_by_rejection(rng)
-        self._refill_by_moves(rng)
-        self.exhausted = len(self.board_error_m) == 0
+        e, d = self.board_error_m[keep], self.pin_offsets_m[keep]
+        e, d = self._refill_by_rejection(e, d, rng)
+        e, d = self._refill_by_moves(e, d, rng)
+        self._set_samples(e, d)
+        self.exhausted = len(e) == 0
 
     def success_probability(self, xy_m: np.ndarray) -> np.ndarray:
         """Estimated P(success) at poses (..., 2): the fraction of history-consistent
@@ -235,48 +245,54 @@ class TolerancePosterior:
             counts += np.bincount(ix[inside] * shape[1] + iy[inside], minlength=counts.size)
         return (counts / n).reshape(shape)
 
-    def _refill_by_rejection(self, rng: np.random.Generator) -> None:
+    def _set_samples(self, board_error_m: np.ndarray, pin_offsets_m: np.ndarray) -> None:
+        bent = np.any(pin_offsets_m != 0.0, axis=-1)
+        order = np.argsort(~bent, axis=1, kind="stable")
+        self.board_error_m = board_error_m
+        self.pin_offsets_m = np.take_along_axis(pin_offsets_m, order[..., None], axis=1)
+        num_pins = min(self.model.num_pins, int(bent.sum(axis=1).max(initial=0)) + 1)
+        self.tip_offsets_m = tip_offsets(board_error_m, self.pin_offsets_m[:, :num_pins])
+
+    def _refill_by_rejection(self, e, d, rng):
+        """Appends prior draws consistent with the history, at most the budget of draws."""
         budget = int(self.rejection_budget_per_sample * self.num_samples)
-        batch = self.num_samples
-        while len(self.board_error_m) < self.num_samples and budget > 0:
-            e, c = self.model.sample(min(batch, budget), rng)
-            budget -= len(e)
-            ok = np.flatnonzero(self.model.consistent(c, self.failed_xy_m))
-            ok = ok[: self.num_samples - len(self.board_error_m)]
-            self.board_error_m = np.concatenate([self.board_error_m, e[ok]])
-            self.tip_offsets_m = np.concatenate([self.tip_offsets_m, c[ok]])
+        while len(e) < self.num_samples and budget > 0:
+            e_new, d_new = self.model.sample(min(self.num_samples, budget), rng)
+            budget -= len(e_new)
+            ok = np.flatnonzero(self.model.consistent(tip_offsets(e_new, d_new), self.failed_xy_m))
+            ok = ok[: self.num_samples - len(e)]
+            e, d = np.concatenate([e, e_new[ok]]), np.concatenate([d, d_new[ok]])
+        return e, d
 
-    def _refill_by_moves(self, rng: np.random.Generator) -> None:
-        n_have = len(self.board_error_m)
-        deficit = self.num_samples - n_have
-        if deficit <= 0 or n_have == 0:
-            return
-        pick = rng.integers(n_have, size=deficit)
-        e, c = self.board_error_m[pick], self.tip_offsets_m[pick]
+    def _refill_by_moves(self, e, d, rng):
+        """Appends duplicates of random samples, each moved by num_move_sweeps sweeps."""
+        deficit = self.num_samples - len(e)
+        if deficit <= 0 or len(e) == 0:
+            return e, d
+        pick = rng.integers(len(e), size=deficit)
+        e_moved, d_moved = e[pick], d[pick]
         for _ in range(self.num_move_sweeps):
-            e, c = self._move_board_error(e, c, rng)
-            c = self._move_one_pin(e, c, rng)
-        self.board_error_m = np.concatenate([self.board_error_m, e])
-        self.tip_offsets_m = np.concatenate([self.tip_offsets_m, c])
+            e_moved = self._move_board_error(e_moved, d_moved, rng)
+            d_moved = self._move_one_pin(e_moved, d_moved, rng)
+        return np.concatenate([e, e_moved]), np.concatenate([d, d_moved])
 
-    def _move_board_error(self, e, c, rng):
-        """Random-walk Metropolis on e with d held fixed (c = d - e shifts with it)."""
+    def _move_board_error(self, e, d, rng):
+        """Random-walk Metropolis on e with d held fixed."""
         e_new = e + rng.standard_normal(e.shape) * self.move_step_m
-        c_new = c + (e - e_new)[:, None, :]
         log_ratio = self.model.board_error_log_density(e_new) - self.model.board_error_log_density(e)
-        accept = (np.log(rng.random(len(e))) < log_ratio) & self.model.consistent(c_new, self.failed_xy_m)
-        return np.where(accept[:, None], e_new, e), np.where(accept[:, None, None], c_new, c)
+        accept = np.log(rng.random(len(e))) < log_ratio
+        accept &= self.model.consistent(tip_offsets(e_new, d), self.failed_xy_m)
+        return np.where(accept[:, None], e_new, e)
 
-    def _move_one_pin(self, e, c, rng):
+    def _move_one_pin(self, e, d, rng):
         """One random pin per sample redrawn from its prior (an independence proposal from
         the prior, so the Metropolis-Hastings ratio is just the consistency indicator)."""
-        rows = np.arange(len(e))
-        k = rng.integers(self.model.num_pins, size=len(e))
-        d_new = self.model.defects.sample_pin_offsets_m(1, rng, size=len(e))[:, 0]
-        c_new = c.copy()
-        c_new[rows, k] = d_new - e
-        accept = self.model.consistent(c_new, self.failed_xy_m)
-        return np.where(accept[:, None, None], c_new, c)
+        d_new = d.copy()
+        d_new[np.arange(len(e)), rng.integers(self.model.num_pins, size=len(e))] = (
+            self.model.defects.sample_pin_offsets_m(1, rng, size=len(e))[:, 0]
+        )
+        accept = self.model.consistent(tip_offsets(e, d_new), self.failed_xy_m)
+        return np.where(accept[:, None, None], d_new, d)
 
 
 class _NormalSampler:
@@ -320,6 +336,11 @@ class _PosteriorPolicy:
         """Estimated P(success) at poses (..., 2) given every failure reported so far."""
         self._condition_on_pending()
         return self.posterior.success_probability(xy_m)
+
+    def belief_points_m(self) -> np.ndarray:
+        """(N, 2) the feasible-region centre of each history-consistent sample, as of the
+        last propose() (for viewers: it conditions on nothing, so it changes no state)."""
+        return self.posterior.feasible_region_centres_m(np.arange(len(self.posterior.board_error_m)))
 
     def propose(self) -> Proposal:
         self._condition_on_pending()
@@ -377,8 +398,11 @@ class PimPolicy(_PosteriorPolicy):
             i = int(np.argmax(p))
             if p[i] > best_p:
                 best_xy, best_p = xy[i], float(p[i])
-            if generation + 1 < self.config.num_generations:  # the last update would be unused
-                es.tell(z, list(-p))
+            if generation + 1 == self.config.num_generations:
+                break  # the last update would be unused
+            es.tell(z, list(-p))
+            if es.stop():  # e.g. 'tolflatfitness': the population sits on one plateau of P
+                break
         return best_xy.copy(), best_p
 
 

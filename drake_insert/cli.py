@@ -74,7 +74,7 @@ def _cmd_simulate(args) -> int:
     _check_output_path(args.report, "--report")
     _check_output_path(args.record, "--record")
     scenario = ApplyParams(LoadScenario(args.scenario, args.set), _load_params(args.params))
-    meshcat = _StartMeshcat(args.meshcat) if args.meshcat or args.record else None
+    meshcat = _StartMeshcat(args.meshcat, bool(args.record)) if args.meshcat or args.record else None
     result = RunEpisode(scenario, seed=args.seed, meshcat=meshcat, target_realtime_rate=1.0 if args.meshcat else 0.0)
     _print_report(result.report)
     if args.report:
@@ -84,9 +84,9 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
-def _StartMeshcat(live: bool):
-    """Meshcat on localhost, recording; when live, prints its URL and waits for a browser
-    (at most MESHCAT_WAIT_S) so that the episode is seen from its start."""
+def _StartMeshcat(live: bool, record: bool):
+    """Meshcat on localhost; when live, prints its URL and waits for a browser (at most
+    MESHCAT_WAIT_S) so that the episode is seen from its start."""
     from drake_insert.viz import MakeMeshcat, WaitForBrowser
 
     meshcat = MakeMeshcat()
@@ -94,22 +94,20 @@ def _StartMeshcat(live: bool):
         print(f"meshcat: {meshcat.web_url()}", flush=True)
         if not WaitForBrowser(meshcat, MESHCAT_WAIT_S):
             print(f"meshcat: no browser connected within {MESHCAT_WAIT_S:g} s; running anyway", flush=True)
-    meshcat.StartRecording()
+    if record:
+        meshcat.StartRecording()
     return meshcat
 
 
 def _FinishMeshcat(meshcat, live: bool, record_path: str | None) -> None:
-    """Publishes the recording (replay controls in the live page), writes it to
-    record_path, and when live keeps serving until Enter (or the end of input)."""
+    """Writes the recording to record_path (the live page gets it too, as a replay), and
+    when live keeps serving the final scene until Enter (or the end of input)."""
     from drake_insert.viz import WriteRecording
 
     if record_path:
         WriteRecording(meshcat, record_path)
-    else:
-        meshcat.StopRecording()
-        meshcat.PublishRecording()
     if live and sys.stdin is not None:
-        print(f"meshcat: the episode and its replay stay at {meshcat.web_url()} until Enter", flush=True)
+        print(f"meshcat: the scene stays at {meshcat.web_url()} until Enter", flush=True)
         sys.stdin.readline()
 
 
@@ -235,6 +233,25 @@ def _cmd_learn(args) -> int:
     return 0
 
 
+def _cmd_campaign(args) -> int:
+    from drake_insert.campaign import PlotCampaign, RunCampaign
+    from drake_insert.learning.executors import MakeExecutor
+
+    _check_output_path(args.json, "--json")
+    if args.episodes < 1:
+        raise ScenarioError(f"--episodes: {args.episodes} is not allowed; expected an integer >= 1")
+    LoadScenario(args.scenario, args.set)  # fail fast on a bad scenario
+    executor = MakeExecutor(args.executor, args.workers)
+    summary, rows = RunCampaign(args.scenario, args.set, args.episodes, args.seed or 0, executor)
+    for key, value in summary.items():
+        print(f"{key:<36} {value:.4g}" if isinstance(value, float) else f"{key:<36} {value}")
+    if args.json:
+        WriteJsonAtomically(args.json, {"summary": summary, "episodes": rows})
+    if args.figure:
+        PlotCampaign(rows, args.figure)
+    return 0
+
+
 def MakeParser() -> argparse.ArgumentParser:
     parser = _Parser(prog="drake-insert", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -286,6 +303,15 @@ def MakeParser() -> argparse.ArgumentParser:
     learn.add_argument("--tasks", type=int, default=100, help="pim group: tasks per evaluation")
     learn.add_argument("--episodes", type=int, default=1, help="low/all groups: episodes per evaluation")
     learn.set_defaults(run=_cmd_learn)
+
+    campaign = sub.add_parser("campaign", help="randomized safety campaign of full-physics episodes with faults")
+    _add_scenario_arguments(campaign)
+    campaign.add_argument("--episodes", type=int, default=200)
+    campaign.add_argument("--executor", choices=["serial", "process", "ray"], default="process")
+    campaign.add_argument("--workers", type=int, default=None, help="default: one per core")
+    campaign.add_argument("--json", metavar="OUT.json", help="write the summary and every episode as JSON")
+    campaign.add_argument("--figure", metavar="OUT.png", help="write the force histograms")
+    campaign.set_defaults(run=_cmd_campaign)
     return parser
 
 

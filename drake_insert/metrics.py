@@ -41,8 +41,8 @@ def ForceMetricsFromSamples(
 
 
 def _count_stretches(times_s: np.ndarray, mask: np.ndarray, merge_gap_s: float) -> int:
-    starts = np.flatnonzero(np.diff(np.concatenate([[False], mask])) == 1)
-    ends = np.flatnonzero(np.diff(np.concatenate([mask, [False]])) == -1)
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
     count, last_end_s = 0, -np.inf
     for start, end in zip(starts, ends):
         if times_s[start] - last_end_s > merge_gap_s:

@@ -1,0 +1,157 @@
+"""Randomized safety campaign (`drake-insert campaign`): full-physics episodes with
+perception errors, bent pins, Table I parameters drawn from their safe ranges and injected
+faults, on the process pool; reports the safety figures of issue #9."""
+
+import dataclasses
+import traceback
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_insert.learning.parameters import PARAMETERS, RepairParams
+
+
+@dataclass
+class CampaignCase:
+    """What one episode of the campaign injects (all drawn from its seed)."""
+
+    seed: int
+    perception_error_m: list
+    params: dict
+    overrides: list
+    faults: list
+
+
+def DrawCase(seed: int, max_perception_error_m: float = 0.0003) -> CampaignCase:
+    """A random episode: perception error |e| ~ U(0, max) in a random direction (bent pins
+    come from the scenario's defect model), every Table I parameter uniform in its range,
+    and each fault with probability 1/4."""
+    rng = np.random.default_rng(seed)
+    radius, angle = rng.uniform(0.0, max_perception_error_m), rng.uniform(0.0, 2.0 * np.pi)
+    error = [float(radius * np.cos(angle)), float(radius * np.sin(angle))]
+    params = {}
+    for name, spec in PARAMETERS.items():
+        value = rng.integers(spec.low, spec.high + 1) if spec.integer else rng.uniform(spec.low, spec.high)
+        params[name] = int(value) if spec.integer else float(value)
+    params = RepairParams(params)
+    overrides, faults = [], []
+    if rng.random() < 0.25:
+        latency, jitter = rng.uniform(0.008, 0.06), rng.uniform(0.0, 0.04)
+        overrides += [f"driver.latency_s={latency:.4f}", f"driver.latency_jitter_s={jitter:.4f}"]
+        faults.append("latency")
+    if rng.random() < 0.25:
+        bias = rng.normal(0.0, 1.0, 3).round(3).tolist()
+        overrides += [f"ft_sensor.bias_N={bias}", f"ft_sensor.noise_std_N={rng.uniform(0.0, 0.3):.3f}",
+                      f"ft_sensor.dropout_probability={rng.uniform(0.0, 0.3):.3f}"]
+        faults.append("ft_sensor")
+    if rng.random() < 0.25:
+        overrides.append(f"faults.planner_infeasible_goal_id={int(rng.integers(1, 8))}")
+        faults.append("planner")
+    if rng.random() < 0.25:
+        overrides += [f"faults.policy_fault={rng.choice(['raise', 'timeout'])}",
+                      f"faults.policy_fault_after_failures={int(rng.integers(0, 3))}"]
+        faults.append("policy")
+    return CampaignCase(seed, error, params, overrides, faults)
+
+
+@dataclass
+class RunCase:
+    """Runs one campaign episode in a worker; returns a row (never raises: an exception is
+    counted as uncaught and its text kept)."""
+
+    scenario_file: str
+    overrides: tuple = ()
+
+    def __call__(self, seed: int) -> dict:
+        case = DrawCase(seed)
+        row = {"seed": seed, "faults": case.faults, "uncaught_exception": ""}
+        try:
+            from drake_insert.components import is_insertable
+            from drake_insert.episode import RunEpisode
+            from drake_insert.scenario import LoadScenario
+
+            scenario = LoadScenario(self.scenario_file, [*self.overrides, "policy.timeout_s=0.5", *case.overrides])
+            scenario = dataclasses.replace(
+                scenario, instance=dataclasses.replace(scenario.instance, perception_error_m=case.perception_error_m)
+            )
+            result = RunEpisode(scenario, params=case.params, seed=seed)
+            r = result.report
+            delta = scenario.board.hole_radius_m - scenario.component.pin_radius_m
+            tips = np.asarray(result.instance.pin_offsets_m) + np.asarray(result.instance.perception_error_m)
+            row.update(
+                success=r["success"],
+                reason=r["reason"],
+                insertable=bool(is_insertable(tips, delta)),
+                attempts=r["attempts"],
+                collisions_detected=r["collisions"],
+                collisions_occurred=r["collisions_occurred"],
+                max_contact_force_N=r["max_contact_force_N"],
+                longest_above_5N_s=r["longest_above_5N_s"],
+                sim_time_s=r["sim_time_s"],
+                wall_time_s=r["wall_time_s"],
+            )
+        except Exception as e:  # counted, never hidden
+            row["uncaught_exception"] = "".join(traceback.format_exception_only(type(e), e)).strip()
+        return row
+
+
+def Summarize(rows: list[dict]) -> dict:
+    """The campaign's figures over its episode rows."""
+    ran = [r for r in rows if not r["uncaught_exception"]]
+    value = lambda key: np.array([r[key] for r in ran], dtype=float)  # noqa: E731
+    return {
+        "episodes": len(rows),
+        "successes": int(sum(r["success"] for r in ran)),
+        "uninsertable": int(sum(not r["insertable"] for r in ran)),
+        "episodes_with_injected_faults": int(sum(bool(r["faults"]) for r in rows)),
+        "ended_by_fault": int(sum(r["reason"].startswith(("fault", "infeasible")) for r in ran)),
+        "peak_contact_force_N": float(value("max_contact_force_N").max()) if ran else 0.0,
+        "episodes_peak_force_ge_20N": int(np.sum(value("max_contact_force_N") >= 20.0)) if ran else 0,
+        "longest_above_5N_s": float(value("longest_above_5N_s").max()) if ran else 0.0,
+        "collisions_detected": int(value("collisions_detected").sum()) if ran else 0,
+        "collisions_occurred": int(value("collisions_occurred").sum()) if ran else 0,
+        "episodes_with_undetected_collisions": int(
+            sum(r["collisions_occurred"] > r["collisions_detected"] for r in ran)
+        ),
+        "uncaught_exceptions": len(rows) - len(ran),
+        "sim_time_s_total": float(value("sim_time_s").sum()) if ran else 0.0,
+    }
+
+
+def RunCampaign(scenario_file: str, overrides, episodes: int, seed: int, executor) -> tuple[dict, list[dict]]:
+    """Runs the episodes (seeds derived from `seed`) on the executor; returns (summary, rows)."""
+    seeds = [int(np.random.SeedSequence([seed, i]).generate_state(1)[0]) for i in range(episodes)]
+    run = RunCase(scenario_file, tuple(overrides))
+    rows = [None] * episodes
+    with executor:
+        for index, row in executor.map(run, [(s,) for s in seeds]):
+            rows[index] = row
+    return Summarize(rows), rows
+
+
+def PlotCampaign(rows: list[dict], path) -> None:
+    """Peak force and longest stretch above 5 N per episode, against the limits."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ran = [r for r in rows if not r["uncaught_exception"]]
+    force = np.array([r["max_contact_force_N"] for r in ran])
+    above = np.array([r["longest_above_5N_s"] for r in ran]) * 1e3
+    faulty = np.array([bool(r["faults"]) for r in ran])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for mask, label, colour in ((~faulty, "no fault injected", "tab:blue"), (faulty, "faults injected", "tab:orange")):
+        axes[0].hist(force[mask], bins=30, range=(0, 25), alpha=0.7, label=label, color=colour)
+        axes[1].hist(above[mask], bins=30, range=(0, 60), alpha=0.7, label=label, color=colour)
+    axes[0].axvline(20.0, color="red", ls="--", label="20 N limit")
+    axes[1].axvline(50.0, color="red", ls="--", label="50 ms limit")
+    axes[0].set_xlabel("peak pin-board force per episode (N)")
+    axes[1].set_xlabel("longest stretch above 5 N per episode (ms)")
+    for ax in axes:
+        ax.set_ylabel("episodes")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Safety campaign: {len(rows)} randomized episodes")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -6,7 +6,6 @@ from pydrake.math import RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_insert.arm import SOCKET_FRAME
 from drake_insert.station import SolveToolIk
 
 
@@ -50,15 +49,4 @@ def StraightLineTrajectory(
     return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
         np.array(times), np.column_stack(q_knots), np.zeros(6), np.zeros(6)
     )
-
-
-def SocketPositions(arm_plant: MultibodyPlant, trajectory: PiecewisePolynomial, times_s: np.ndarray) -> np.ndarray:
-    """p_WS along a joint trajectory (for checking straightness)."""
-    context = arm_plant.CreateDefaultContext()
-    frame = arm_plant.GetFrameByName(SOCKET_FRAME)
-    out = []
-    for t in times_s:
-        arm_plant.SetPositions(context, trajectory.value(t).ravel())
-        out.append(frame.CalcPoseInWorld(context).translation())
-    return np.array(out)
 

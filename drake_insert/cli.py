@@ -105,7 +105,10 @@ def _FinishMeshcat(meshcat, live: bool, record_path: str | None) -> None:
     from drake_insert.viz import WriteRecording
 
     if record_path:
-        WriteRecording(meshcat, record_path)
+        try:
+            WriteRecording(meshcat, record_path)
+        except OSError as e:
+            raise ScenarioError(f"--record: cannot write '{record_path}': {e.strerror}") from None
     if live and sys.stdin is not None:
         print(f"meshcat: the scene stays at {meshcat.web_url()} until Enter", flush=True)
         sys.stdin.readline()
@@ -252,6 +255,32 @@ def _cmd_campaign(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    """Runs the Fig. 4 and 5 episodes and the PIM benchmark; writes the figures and
+    report.json (the measured numbers beside the paper's) into --out."""
+    from drake_insert.plots import MakeReport
+
+    _check_output_path(str(Path(args.out) / "report.json"), "--out")
+    for option, value in (("--tasks", args.tasks), ("--greedy-tasks", args.greedy_tasks)):
+        if value < 1:
+            raise ScenarioError(f"{option}: {value} is not allowed; expected an integer >= 1")
+    bench = None
+    if args.bench_json:
+        try:
+            bench = json.loads(Path(args.bench_json).read_text())["policies"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise ScenarioError(f"--bench-json: cannot read the policies of '{args.bench_json}' ({type(e).__name__})") from None
+    scenario = LoadScenario(args.scenario, args.set)
+    numbers = MakeReport(scenario, args.out, bench, args.tasks, args.greedy_tasks, args.seed if args.seed is not None else 0)
+    WriteJsonAtomically(Path(args.out) / "report.json", numbers)
+    print(json.dumps({k: numbers[k] for k in ("fig4", "fig5")}, indent=1, default=_json_default))
+    from drake_insert.pim_bench import FormatPimBench
+
+    print(FormatPimBench(numbers["pim_benchmark"]))
+    print(f"wrote {args.out}/fig4_tracking.png, fig5_pim_insertion.png, pim_benchmark.png, report.json")
+    return 0
+
+
 def MakeParser() -> argparse.ArgumentParser:
     parser = _Parser(prog="drake-insert", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -312,6 +341,14 @@ def MakeParser() -> argparse.ArgumentParser:
     campaign.add_argument("--json", metavar="OUT.json", help="write the summary and every episode as JSON")
     campaign.add_argument("--figure", metavar="OUT.png", help="write the force histograms")
     campaign.set_defaults(run=_cmd_campaign)
+
+    report = sub.add_parser("report", help="the paper's experiment figures (Figs. 4, 5, PIM benchmark) as PNGs")
+    _add_scenario_arguments(report)
+    report.add_argument("--out", default="docs/figures", help="figure directory (default: %(default)s)")
+    report.add_argument("--tasks", type=int, default=200, help="PIM benchmark tasks (default: %(default)s)")
+    report.add_argument("--greedy-tasks", type=int, default=20, help="of those, for the slow greedy reference (default: %(default)s)")
+    report.add_argument("--bench-json", metavar="PIM_BENCH.json", help="use the results of `pim-bench --json` instead of running it")
+    report.set_defaults(run=_cmd_report)
     return parser
 
 

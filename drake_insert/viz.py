@@ -60,6 +60,16 @@ def MakeMeshcat(port: int | None = None) -> Meshcat:
     return Meshcat(MeshcatParams(host="localhost", port=port))
 
 
+def WaitForBrowser(meshcat: Meshcat, timeout_s: float, poll_s: float = 0.1) -> bool:
+    """Waits until a browser has connected to meshcat (True) or timeout_s has passed."""
+    deadline_s = time.monotonic() + timeout_s
+    while meshcat.GetNumActiveConnections() == 0:
+        if time.monotonic() >= deadline_s:
+            return False
+        time.sleep(poll_s)
+    return True
+
+
 def WriteRecording(meshcat: Meshcat, path: str | Path) -> None:
     """Stops and publishes the recording, then writes meshcat's self-contained replay
     (StaticHtml) to `path` through a temporary file: never half-written."""
@@ -194,12 +204,3 @@ class InsertionVisualizer(LeafSystem):
         meshcat.SetTransform(PROPOSAL, RigidTransform(self._X_WB.rotation(), p_WP), t)
         meshcat.SetProperty(PROPOSAL, "visible", True, t)
 
-
-def WaitForBrowser(meshcat: Meshcat, timeout_s: float, poll_s: float = 0.1) -> bool:
-    """Waits until a browser has connected to meshcat (True) or timeout_s has passed."""
-    deadline_s = time.monotonic() + timeout_s
-    while meshcat.GetNumActiveConnections() == 0:
-        if time.monotonic() >= deadline_s:
-            return False
-        time.sleep(poll_s)
-    return True

@@ -6,8 +6,8 @@ All poses are horizontal socket offsets x (2,) in the board plane, in metres, re
 the PERCEIVED nominal pose. A task is the unknown pair (board error e = true minus
 perceived board position, pin-axis offsets d_k); an attempt at x succeeds iff
 |x + d_k - e| <= delta for every pin k (components.feasible_offsets). Samples of a task
-are stored as (e, c) with the tip offsets c_k = d_k - e, because feasibility depends on c
-only: x is feasible iff |x + c_k| <= delta for all k.
+are stored as (e, d) together with the tip offsets c_k = d_k - e, because feasibility
+depends on c only: x is feasible iff |x + c_k| <= delta for all k.
 
 PIM estimates P(x) = P(x feasible | every failed pose infeasible) with samples from the
 prior (e ~ N(0, diag(sigma_x², sigma_y²)), d ~ DefectModel) that are consistent with the
@@ -75,6 +75,10 @@ class PimConfig:
                 raise ValueError(f"PimConfig.{name}: {getattr(self, name)!r} must be an integer >= 1")
         if self.population_size < 2:
             raise ValueError(f"PimConfig.population_size: {self.population_size!r} must be >= 2 (CMA-ES)")
+        if self.num_candidates < 0 or self.rejection_budget_per_sample < 0 or self.move_step_per_sigma < 0:
+            raise ValueError("PimConfig: num_candidates, rejection_budget_per_sample and move_step_per_sigma must be >= 0")
+        if not self.cma_sigma0_per_tolerance > 0:
+            raise ValueError(f"PimConfig.cma_sigma0_per_tolerance: {self.cma_sigma0_per_tolerance!r} must be > 0")
         if min(self.sigma_x_m, self.sigma_y_m) < 0:
             raise ValueError(f"PimConfig.sigma_x_m/sigma_y_m: ({self.sigma_x_m}, {self.sigma_y_m}) must be >= 0")
         if not 0.0 <= self.uninsertable_probability_threshold <= 1.0:
@@ -118,18 +122,21 @@ class ToleranceModel:
         (N, num_pins, 2). This is components.feasible_offsets with the board error folded
         into c, evaluated pin by pin on contiguous (M, N) arrays: numpy reductions over the
         short pin and xy axes are several times slower. Every probability and consistency
-        test goes through here, so they agree to the last bit."""
-        x, y = np.asarray(xy_m, float)[:, 0:1], np.asarray(xy_m, float)[:, 1:2]
+        test goes through here, so they agree to the last bit. Computed in the dtype of c."""
+        dtype = tip_offsets_m.dtype
+        xy = np.asarray(xy_m, dtype=dtype)
+        x, y = xy[:, 0:1], xy[:, 1:2]
         cx, cy = np.ascontiguousarray(tip_offsets_m[..., 0].T), np.ascontiguousarray(tip_offsets_m[..., 1].T)
         ok = np.ones((len(x), tip_offsets_m.shape[0]), dtype=bool)
-        dx, dy, inside = np.empty(ok.shape), np.empty(ok.shape), np.empty(ok.shape, dtype=bool)
+        dx, dy, inside = np.empty(ok.shape, dtype), np.empty(ok.shape, dtype), np.empty(ok.shape, dtype=bool)
+        delta2 = dtype.type(self.delta_m * self.delta_m)
         for k in range(tip_offsets_m.shape[1]):
             np.add(x, cx[k], out=dx)
             np.add(y, cy[k], out=dy)
             np.multiply(dx, dx, out=dx)
             np.multiply(dy, dy, out=dy)
             np.add(dx, dy, out=dx)
-            ok &= np.less_equal(dx, self.delta_m * self.delta_m, out=inside)
+            ok &= np.less_equal(dx, delta2, out=inside)
         return ok
 
     def consistent(self, tip_offsets_m: np.ndarray, failed_xy_m: np.ndarray) -> np.ndarray:
@@ -139,8 +146,9 @@ class ToleranceModel:
 
 def tip_offsets(board_error_m: np.ndarray, pin_offsets_m: np.ndarray) -> np.ndarray:
     """c = d - e (n, num_pins, 2): where each pin tip sits relative to its true hole when
-    the socket is at the perceived nominal pose."""
-    return pin_offsets_m - board_error_m[:, None, :]
+    the socket is at the perceived nominal pose. In float32 (resolution ~1e-11 m at these
+    sizes), which makes the feasibility tests about twice as fast as in float64."""
+    return (pin_offsets_m - board_error_m[:, None, :]).astype(np.float32)
 
 
 @dataclass
@@ -212,8 +220,8 @@ class TolerancePosterior:
 
     def feasible_region_centres_m(self, index: np.ndarray) -> np.ndarray:
         """(len(index), 2) a central pose of the feasible set of samples `index`: the
-        bounding-box centre of their hole discs (centres -c_k); exactly e without bent pins."""
-        centres = -self.tip_offsets_m[index]
+        bounding-box centre of their hole discs (centres -c_k); e itself without bent pins."""
+        centres = -self.tip_offsets_m[index].astype(float)
         return 0.5 * (centres.min(axis=1) + centres.max(axis=1))
 
     def grid_success_probability(self, origin_m: np.ndarray, spacing_m: float, shape: tuple[int, int]) -> np.ndarray:
@@ -233,12 +241,14 @@ class TolerancePosterior:
         for start in range(0, n, chunk):
             tips = self.tip_offsets_m[start : start + chunk]
             centre = np.rint((-tips[:, 0] - origin_m) / spacing_m).astype(int)  # (n, 2) grid index
-            gx = origin_m[0] + (centre[:, 0:1] + steps) * spacing_m  # (n, P) grid x of the patch
-            gy = origin_m[1] + (centre[:, 1:2] + steps) * spacing_m
+            # (n, P) grid x and y of the patch, computed like the poses the policy returns.
+            gx = (origin_m[0] + (centre[:, 0:1] + steps) * spacing_m).astype(tips.dtype)
+            gy = (origin_m[1] + (centre[:, 1:2] + steps) * spacing_m).astype(tips.dtype)
+            delta2 = tips.dtype.type(self.model.delta_m * self.model.delta_m)
             ok = np.ones((len(tips), len(steps), len(steps)), dtype=bool)
             for k in range(tips.shape[1]):
                 dx, dy = gx + tips[:, k, 0:1], gy + tips[:, k, 1:2]
-                ok &= (dx * dx)[:, :, None] + (dy * dy)[:, None, :] <= self.model.delta_m * self.model.delta_m
+                ok &= (dx * dx)[:, :, None] + (dy * dy)[:, None, :] <= delta2
             s, a, b = np.nonzero(ok)
             ix, iy = centre[s, 0] + steps[a], centre[s, 1] + steps[b]
             inside = (ix >= 0) & (ix < shape[0]) & (iy >= 0) & (iy < shape[1])
@@ -246,10 +256,10 @@ class TolerancePosterior:
         return (counts / n).reshape(shape)
 
     def _set_samples(self, board_error_m: np.ndarray, pin_offsets_m: np.ndarray) -> None:
-        bent = np.any(pin_offsets_m != 0.0, axis=-1)
-        order = np.argsort(~bent, axis=1, kind="stable")
+        bent = (pin_offsets_m[..., 0] != 0.0) | (pin_offsets_m[..., 1] != 0.0)
+        order = np.argsort(~bent, axis=1)  # bent pins first
         self.board_error_m = board_error_m
-        self.pin_offsets_m = np.take_along_axis(pin_offsets_m, order[..., None], axis=1)
+        self.pin_offsets_m = pin_offsets_m[np.arange(len(order))[:, None], order]
         num_pins = min(self.model.num_pins, int(bent.sum(axis=1).max(initial=0)) + 1)
         self.tip_offsets_m = tip_offsets(board_error_m, self.pin_offsets_m[:, :num_pins])
 

@@ -15,6 +15,7 @@ history, and maximizes it with CMA-ES. Baselines: a Gaussian random policy, an
 Archimedean spiral, and a dense-grid maximizer of the same posterior (the reference).
 """
 
+import abc
 import dataclasses
 import math
 import pickle
@@ -316,7 +317,7 @@ class _NormalSampler:
         return self.rng.standard_normal(shape)
 
 
-class _PosteriorPolicy:
+class _PosteriorPolicy(abc.ABC):
     """What PimPolicy and GreedyReferencePolicy share: the posterior, the failure history
     (conditioned on lazily, at the next propose, so that the time of propose() is the whole
     computation per attempt), and the give-up rule."""
@@ -359,8 +360,9 @@ class _PosteriorPolicy:
         xy_m, p = self._maximize()
         return Proposal(xy_m, p, p < self.config.uninsertable_probability_threshold)
 
+    @abc.abstractmethod
     def _maximize(self) -> tuple[np.ndarray, float]:
-        raise NotImplementedError
+        """The pose of highest estimated success probability, and that probability."""
 
     def _condition_on_pending(self) -> None:
         if self._pending_failures_m:

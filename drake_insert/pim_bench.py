@@ -135,6 +135,8 @@ def RunPimBench(
     """Runs the named policies (pim, random, spiral, greedy) on the same num_tasks tasks
     and returns {policy name: metrics} (see Summarize). Task i uses policy seed
     (seed, i) for every policy. A progress bar goes to stderr when it is a terminal."""
+    if num_tasks < 1:
+        raise ValueError(f"num_tasks: {num_tasks} is not allowed; expected an integer >= 1")
     pim_config = pim_config or PimConfig()
     delta_m = tolerance_m(scenario.component, scenario.board)
     tasks = SampleTasks(scenario, num_tasks, seed)

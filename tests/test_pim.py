@@ -167,6 +167,17 @@ def test_a_failed_pose_gets_probability_zero_and_the_next_proposal_moves_away(sc
     assert np.all(pim.posterior.model.consistent(pim.posterior.tip_offsets_m, first.xy_m[None]))
 
 
+def test_before_any_failure_pim_tries_the_perceived_pose(scenario):
+    # The estimated P is flat near the nominal pose; its sampled argmax is not
+    # significantly better, so PIM keeps the nominal pose (paper: x* first).
+    pim = PimPolicy(PimConfig(), scenario.component, scenario.board, scenario.defects)
+    nominal = 0
+    for seed in range(40):
+        pim.reset(seed)
+        nominal += bool(np.all(pim.propose().xy_m == 0.0))
+    assert nominal >= 37
+
+
 def test_with_a_perfect_socket_and_camera_every_policy_succeeds_first_time(delta_m):
     s = perfect_scenario()
     cfg = PimConfig(**PAPER_LEARNED_PIM)
@@ -292,13 +303,15 @@ def test_spiral_steps_about_delta_and_covers_the_disc(delta_m):
 
 def test_pim_needs_fewer_attempts_than_random_on_the_same_tasks(scenario):
     # PIM's assumed Sigma set to the benchmark's camera sigma (0.1 mm); with the Table I
-    # default Sigma = 0.3 mm PIM is no better than random here (docs/PIM.md). Measured at
-    # the paper's learned search parameters, 200 tasks, seeds 1-8: random minus PIM
-    # mean_attempts_capped = 1.37 ± 0.25 (std over seeds); the margin 0.5 is 3.5 std away.
+    # default Sigma = 0.3 mm PIM is barely better than random here (docs/PIM.md). Measured
+    # at the paper's learned search parameters, 200 tasks, seeds 1-8: random minus PIM
+    # mean_attempts_capped = 1.30 ± 0.34 (std over seeds, smallest 0.81; 1.78 at seed 0);
+    # a PIM that ignored its failures would score like random. The margin 0.4 is 2.6 std
+    # below the mean.
     cfg = PimConfig(**PAPER_LEARNED_PIM, sigma_x_m=0.1 * MM, sigma_y_m=0.1 * MM)
     r = RunPimBench(scenario, ["pim", "random"], 200, seed=0, pim_config=cfg, progress=False)
     assert r["pim"]["insertable_tasks"] == r["random"]["insertable_tasks"] >= 190
-    assert r["pim"]["mean_attempts_capped"] < r["random"]["mean_attempts_capped"] - 0.5
+    assert r["pim"]["mean_attempts_capped"] < r["random"]["mean_attempts_capped"] - 0.4
     assert r["pim"]["success_rate"] >= r["random"]["success_rate"]
 
 

@@ -61,6 +61,12 @@ class PimConfig:
     # Samples whose feasible-region centres are scored to start CMA-ES (the nominal pose
     # is always scored too); the objective is piecewise constant, so the start matters.
     num_candidates: int = 64
+    # The nominal pose replaces the maximizer unless the maximizer is better by more than
+    # this many standard errors (a McNemar z-score over the samples that succeed at exactly
+    # one of the two; dimensionless): the estimate is a fraction of num_samples samples, and
+    # where it is flat (around the nominal pose before any failure) its argmax drifts on
+    # sampling noise. 3 rather than 2 because the maximizer is the best of hundreds of poses.
+    nominal_preference_z: float = 3.0
     # Initial CMA-ES step, as a fraction of the tolerance delta (dimensionless).
     cma_sigma0_per_tolerance: float = 0.5
     # Replenishment after a failure: prior draws tried by rejection, in multiples of
@@ -265,10 +271,12 @@ class TolerancePosterior:
         self.tip_offsets_m = tip_offsets(board_error_m, self.pin_offsets_m[:, :num_pins])
 
     def _refill_by_rejection(self, e, d, rng):
-        """Appends prior draws consistent with the history, at most the budget of draws."""
+        """Appends prior draws consistent with the history, at most the budget of draws, in
+        batches of four times the shortfall (most draws are accepted after a few failures)."""
         budget = int(self.rejection_budget_per_sample * self.num_samples)
         while len(e) < self.num_samples and budget > 0:
-            e_new, d_new = self.model.sample(min(self.num_samples, budget), rng)
+            batch = min(budget, max(64, 4 * (self.num_samples - len(e))))
+            e_new, d_new = self.model.sample(batch, rng)
             budget -= len(e_new)
             ok = np.flatnonzero(self.model.consistent(tip_offsets(e_new, d_new), self.failed_xy_m))
             ok = ok[: self.num_samples - len(e)]
@@ -308,10 +316,10 @@ class TolerancePosterior:
 
 class _NormalSampler:
     """The standard-normal source handed to CMA-ES as its `randn` option, so that it draws
-    from a seeded generator of ours instead of the global numpy state."""
+    from our seeded generator instead of the global numpy state."""
 
     def __init__(self):
-        self.rng = np.random.default_rng(0)
+        self.rng = np.random.default_rng(0)  # replaced by the policy's before each search
 
     def __call__(self, *shape: int) -> np.ndarray:
         return self.rng.standard_normal(shape)
@@ -358,7 +366,17 @@ class _PosteriorPolicy(abc.ABC):
         if self.posterior.exhausted:
             return Proposal(np.zeros(2), 0.0, True)
         xy_m, p = self._maximize()
+        if self._nominal_is_as_good_as(xy_m):
+            xy_m, p = np.zeros(2), float(self.posterior.success_probability(np.zeros(2)))
         return Proposal(xy_m, p, p < self.config.uninsertable_probability_threshold)
+
+    def _nominal_is_as_good_as(self, xy_m: np.ndarray) -> bool:
+        """Whether the nominal pose has some support and xy is not significantly better."""
+        ok = self.posterior.model.feasible(np.array([xy_m, np.zeros(2)]), self.posterior.tip_offsets_m)
+        only_xy, only_nominal = int(np.sum(ok[0] & ~ok[1])), int(np.sum(ok[1] & ~ok[0]))
+        return bool(ok[1].any()) and only_xy - only_nominal <= self.config.nominal_preference_z * math.sqrt(
+            only_xy + only_nominal
+        )
 
     @abc.abstractmethod
     def _maximize(self) -> tuple[np.ndarray, float]:
@@ -402,7 +420,7 @@ class PimPolicy(_PosteriorPolicy):
         best_xy, best_p = candidates[best], float(p[best])
         x0 = best_xy
         es = pickle.loads(self._cma_start)
-        es.opts["randn"].rng = np.random.default_rng(self.rng.integers(2**63))
+        es.opts["randn"].rng = self.rng  # CMA-ES draws from the policy's seeded stream
         for generation in range(self.config.num_generations):
             z = es.ask()
             xy = x0 + self.sigma0_m * np.array(z)

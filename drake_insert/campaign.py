@@ -85,6 +85,7 @@ class RunCase:
                 attempts=r["attempts"],
                 collisions_detected=r["collisions"],
                 collisions_occurred=r["collisions_occurred"],
+                collisions_undetected=r["collisions_undetected"],
                 max_contact_force_N=r["max_contact_force_N"],
                 longest_above_5N_s=r["longest_above_5N_s"],
                 sim_time_s=r["sim_time_s"],
@@ -110,9 +111,10 @@ def Summarize(rows: list[dict]) -> dict:
         "longest_above_5N_s": float(value("longest_above_5N_s").max()) if ran else 0.0,
         "collisions_detected": int(value("collisions_detected").sum()) if ran else 0,
         "collisions_occurred": int(value("collisions_occurred").sum()) if ran else 0,
-        "episodes_with_undetected_collisions": int(
-            sum(r["collisions_occurred"] > r["collisions_detected"] for r in ran)
-        ),
+        # A true collision (ground-truth force above the alarm threshold) with no SIA alarm in
+        # it: the alarm count alone would hide one behind a false alarm of a biased sensor.
+        "collisions_undetected": int(value("collisions_undetected").sum()) if ran else 0,
+        "episodes_with_undetected_collisions": int(sum(r["collisions_undetected"] > 0 for r in ran)),
         "uncaught_exceptions": len(rows) - len(ran),
         "sim_time_s_total": float(value("sim_time_s").sum()) if ran else 0.0,
     }

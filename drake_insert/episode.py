@@ -199,7 +199,9 @@ def _Report(scenario: Scenario, built: InsertionDiagram, context, wall_s: float)
     p_WS = _SocketPositions(scenario, logs["measured_joint_state"].data()[:6].T)
     mode = logs["mode"].data()[0]
     sim_time_s = context.get_time()
-    force = ForceMetricsFromSamples(times, forces, scenario.sia.collision_threshold_N)
+    force = ForceMetricsFromSamples(
+        times, forces, scenario.sia.collision_threshold_N, detected_times_s=stats.collision_times_s
+    )
     outcome = stats.outcome if stats.outcome != "running" else "failed"
     reason = stats.reason if stats.outcome != "running" else "sim_time_limit"
     # Final XY error: the largest horizontal distance of a pin tip from its true hole centre.
@@ -217,6 +219,7 @@ def _Report(scenario: Scenario, built: InsertionDiagram, context, wall_s: float)
         "attempts": stats.attempts,
         "collisions": stats.collisions,
         "collisions_occurred": force.collisions_occurred,
+        "collisions_undetected": force.collisions_undetected,
         "max_contact_force_N": force.max_contact_force_N,
         "time_above_5N_s": force.time_above_5N_s,
         "longest_above_5N_s": force.longest_above_5N_s,

@@ -11,6 +11,8 @@ class ForceMetrics:
     time_above_5N_s: float
     longest_above_5N_s: float
     collisions_occurred: int  # stretches with |F| above the collision threshold, merged across gaps < merge_gap_s
+    # Of those, the stretches with no detection from detected_times_s in [start - merge_gap_s, end].
+    collisions_undetected: int = 0
 
 
 def ForceMetricsFromSamples(
@@ -19,36 +21,47 @@ def ForceMetricsFromSamples(
     collision_threshold_N: float = 2.0,
     high_force_N: float = 5.0,
     merge_gap_s: float = 0.1,
+    detected_times_s=(),
 ) -> ForceMetrics:
     """Metrics of |F| sampled at times_s (forces (n, 3) or (n,)); each sample stands for the
     interval until the next one. One collision is one stretch above the threshold; a
     socket bouncing on the board dips below it for a few ms, so stretches closer than
-    merge_gap_s count as one."""
+    merge_gap_s count as one. A stretch is detected when one of detected_times_s (SIA's
+    collision alarms) falls inside it or at most merge_gap_s before it (a biased sensor
+    can alarm before the true force crosses the threshold; the lift then starts within
+    ~10 ms, while the pins may still touch)."""
     times_s = np.asarray(times_s, float)
     magnitude = np.asarray(forces_N, float)
     if magnitude.ndim == 2:
         magnitude = np.linalg.norm(magnitude, axis=1)
     if len(times_s) == 0:
-        return ForceMetrics(0.0, 0.0, 0.0, 0)
+        return ForceMetrics(0.0, 0.0, 0.0, 0, 0)
     dt = np.diff(times_s, append=times_s[-1])
     high = magnitude > high_force_N
+    stretches = _stretches(times_s, magnitude > collision_threshold_N, merge_gap_s)
+    detected = np.asarray(detected_times_s, float)
     return ForceMetrics(
         max_contact_force_N=float(magnitude.max()),
         time_above_5N_s=float(dt[high].sum()),
         longest_above_5N_s=_longest_run(high, dt),
-        collisions_occurred=_count_stretches(times_s, magnitude > collision_threshold_N, merge_gap_s),
+        collisions_occurred=len(stretches),
+        collisions_undetected=sum(
+            not np.any((detected >= start_s - merge_gap_s) & (detected <= end_s)) for start_s, end_s in stretches
+        ),
     )
 
 
-def _count_stretches(times_s: np.ndarray, mask: np.ndarray, merge_gap_s: float) -> int:
+def _stretches(times_s: np.ndarray, mask: np.ndarray, merge_gap_s: float) -> list[tuple[float, float]]:
+    """[(start, end)] in s of the runs of mask, runs closer than merge_gap_s merged."""
     edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
-    count, last_end_s = 0, -np.inf
+    merged: list[tuple[float, float]] = []
     for start, end in zip(starts, ends):
-        if times_s[start] - last_end_s > merge_gap_s:
-            count += 1
-        last_end_s = times_s[end]
-    return count
+        if merged and times_s[start] - merged[-1][1] <= merge_gap_s:
+            merged[-1] = (merged[-1][0], float(times_s[end]))
+        else:
+            merged.append((float(times_s[start]), float(times_s[end])))
+    return merged
 
 
 def _longest_run(mask: np.ndarray, dt: np.ndarray) -> float:

@@ -61,5 +61,5 @@ def test_latency_jitter_bias_noise_and_dropout_still_insert_safely():
     r = result.report
     assert len(r["faults_injected"]) == 4
     assert r["success"] and r["collisions"] >= 1
-    assert r["collisions_occurred"] <= r["collisions"]  # every collision was detected
+    assert r["collisions_occurred"] >= 1 and r["collisions_undetected"] == 0  # every collision was detected
     assert r["max_contact_force_N"] < 20.0 and r["longest_above_5N_s"] < 0.05

@@ -22,3 +22,15 @@ def test_collisions_are_counted_once_per_stretch_and_bounces_are_merged():
 def test_no_contact_gives_zeros():
     m = ForceMetricsFromSamples(np.arange(0, 1, 0.01), np.zeros((100, 3)))
     assert (m.max_contact_force_N, m.collisions_occurred, m.longest_above_5N_s) == (0.0, 0, 0.0)
+
+
+def test_a_collision_is_detected_only_by_an_alarm_inside_it_or_just_before_it():
+    t = np.arange(0.0, 3.0, 0.002)
+    f = np.zeros_like(t)
+    f[(t >= 0.5) & (t < 0.52)] = 3.0  # collision 1: alarmed 4 ms in
+    f[(t >= 1.5) & (t < 1.52)] = 3.0  # collision 2: a biased sensor alarmed 30 ms early
+    f[(t >= 2.5) & (t < 2.52)] = 3.0  # collision 3: the only alarm near it is 0.4 s early
+    m = ForceMetricsFromSamples(t, f, collision_threshold_N=2.0, detected_times_s=[0.504, 1.47, 2.1])
+    assert (m.collisions_occurred, m.collisions_undetected) == (3, 1)
+    # Three alarms, three collisions, yet one collision went unnoticed: counts alone hide it.
+    assert ForceMetricsFromSamples(t, f, detected_times_s=[]).collisions_undetected == 3

@@ -23,6 +23,12 @@ defects:
 perception:
   sigma_x_m: 0.0001
   sigma_y_m: 0.0001
+# PIM's prior on the true board pose about the perceived one is the camera's calibrated
+# error (perception above). Table I's default 0.3 mm is where SLM starts its search; a
+# prior three times wider than the camera makes PIM search far from the holes (docs/PIM.md).
+pim:
+  sigma_x_m: 0.0001
+  sigma_y_m: 0.0001
 driver:
   rate_hz: 125.0
   latency_s: 0.008

@@ -70,3 +70,22 @@ def test_uninsertable_component_fails_without_exceeding_the_force_limits():
     assert r["max_contact_force_N"] < 20.0 and r["longest_above_5N_s"] < 0.05
     assert Mode[r["timeline"][-1][1]] == Mode.FAILED
     _assert_fig3(result)
+
+
+def test_pim_inserts_a_bent_pin_under_a_large_perception_error():
+    """Issue #5, full physics: pin 5 bent 0.25 mm (> δ) and the camera 0.3 mm off (3 σ of
+    the camera model); PIM (the default policy, scenario defaults) finds a pose that fits
+    every pin after colliding at the perceived pose, and every collision is safe."""
+    scenario = LoadScenario()
+    pins = np.zeros((scenario.component.num_pins, 2))
+    pins[5] = [-0.00025, 0.0]
+    instance = ComponentInstance(pin_offsets_m=pins, perception_error_m=np.array([0.0003, 0.0]))
+    result = RunEpisode(scenario, instance=instance, seed=0)
+    r = result.report
+    assert r["policy"] == "pim"
+    assert r["success"], r["reason"]
+    assert 2 <= r["attempts"] <= 6 and r["collisions"] == r["attempts"] - 1
+    assert r["collisions_undetected"] == 0
+    assert r["max_contact_force_N"] < 20.0 and r["longest_above_5N_s"] < 0.05
+    assert r["final_xy_error_m"] <= 0.0002  # every pin tip within δ of its true hole
+    _assert_fig3(result)

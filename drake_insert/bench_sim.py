@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from drake_insert.arm import MakeArmPlant
-from drake_insert.scenario import ApplyOverride, LoadScenario, Scenario, ScenarioFromDict
+from drake_insert.scenario import FAST_SCENARIO, ApplyOverride, LoadScenario, Scenario, ScenarioFromDict
 from drake_insert.scripted import StraightLineTrajectory
 from drake_insert.station import ComputeCellPoses, MakeStation, SampleComponentInstance
 
@@ -75,11 +75,17 @@ def MeasureRtf(scenario: Scenario, case, repeats: int = 3) -> dict:
 
 
 def BenchSim(scenario: Scenario | None = None, repeats: int = 3) -> dict:
-    """The four real-time factors of issue #2, measured side by side in one run."""
+    """The real-time factors of issue #2, measured side by side in one run: the scenario
+    (default paper_cell.yaml) with hydroelastic and with point contact, and the fast-run
+    scenario (paper_cell_point.yaml: point contact, 4 ms step, 250 Hz sensor)."""
     base = scenario or LoadScenario()
+    cases = {
+        "hydroelastic": _nominal_scenario(base, "hydroelastic_with_fallback"),
+        "point": _nominal_scenario(base, "point"),
+        "point_fast": _nominal_scenario(LoadScenario(FAST_SCENARIO), "point"),
+    }
     out = {}
-    for model, key in (("hydroelastic_with_fallback", "hydroelastic"), ("point", "point")):
-        s = _nominal_scenario(base, model)
+    for key, s in cases.items():
         free = MeasureRtf(s, FreeMotionCase, repeats)
         press = MeasureRtf(s, PressCase, repeats)
         out[f"rtf_free_motion_{key}"] = free["rtf_median"]

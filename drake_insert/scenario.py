@@ -36,6 +36,8 @@ from drake_insert.systems.ur_rtde_driver import UrRtdeConfig, ValidateUrRtdeConf
 
 DIAGRAMS_DIR = Path(__file__).resolve().parent.parent / "diagrams"
 DEFAULT_SCENARIO = DIAGRAMS_DIR / "paper_cell.yaml"
+# The same cell for fast runs: point contact, 4 ms step (docs/STATION.md).
+FAST_SCENARIO = DIAGRAMS_DIR / "paper_cell_point.yaml"
 
 
 class ScenarioError(ValueError):

@@ -75,17 +75,20 @@ class FtSensor(LeafSystem):
         discrete_state.get_mutable_vector(self._reading).SetFromVector(self._model.corrupt(np.zeros(6), np.zeros(6), 0))
 
     def _sample(self, context, discrete_state):
+        # On the per-step path (every plant step at 500 Hz): written to make few Python calls.
         x = context.get_discrete_state(self._state).get_value()
-        tick, counter, offset = int(x[0]) + 1, x[1], x[2:8]
-        if np.isnan(counter) and context.get_time() == 0.0:
+        counter = x[1]
+        if counter != counter and context.get_time() == 0.0:
             return  # no valid reaction force yet: the reading stays zero until the start-up tare
         raw = self._raw(context)
         requested = self._tare_counter(context)
+        new = discrete_state.get_mutable_vector(self._state).get_mutable_value()
+        new[0] = x[0] + 1.0
         if requested != counter:  # NaN != anything: the start-up tare
-            counter, offset = requested, raw
-        previous = context.get_discrete_state(self._reading).get_value()
-        discrete_state.get_mutable_vector(self._state).SetFromVector(np.concatenate([[tick, counter], offset, raw]))
-        discrete_state.get_mutable_vector(self._reading).SetFromVector(self._model.corrupt(raw - offset, previous, tick))
+            new[1], new[2:8] = requested, raw
+        new[8:14] = raw
+        reading = discrete_state.get_mutable_vector(self._reading).get_mutable_value()
+        reading[:] = self._model.corrupt(raw - new[2:8], reading.copy(), int(new[0]))
 
     def _calc_raw(self, context, output: BasicVector):
         output.SetFromVector(context.get_discrete_state(self._state).get_value()[8:14])

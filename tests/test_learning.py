@@ -515,3 +515,18 @@ def test_progress_bar_only_on_a_terminal():
         progress.Close()
     assert "5/10 evaluations, ETA" in terminal.getvalue() and terminal.getvalue().endswith("\n")
     assert pipe.getvalue() == ""
+
+
+def test_fine_tuning_tasks_collide_at_the_perceived_pose_but_can_be_inserted():
+    from drake_insert.components import tolerance_m
+    from drake_insert.learning.objectives import InfeasibleNominalInstance
+    from drake_insert.pim_bench import Task
+    from drake_insert.scenario import LoadScenario
+
+    scenario = LoadScenario()
+    delta = tolerance_m(scenario.component, scenario.board)
+    for seed in range(20):
+        task = Task.FromInstance(InfeasibleNominalInstance(scenario, seed))
+        assert not task.feasible(np.zeros(2), delta) and task.insertable(delta)
+    a, b = InfeasibleNominalInstance(scenario, 3), InfeasibleNominalInstance(scenario, 3)
+    assert np.array_equal(a.pin_offsets_m, b.pin_offsets_m) and np.array_equal(a.perception_error_m, b.perception_error_m)

@@ -78,14 +78,14 @@ class PimObjective:
 @dataclass
 class EpisodeObjective:
     """Eq. (5) averaged over `num_episodes` full-physics episodes (seeds derived from the
-    evaluation seed). feasible=True: perfect socket and perception; False: the scenario's
-    defects plus a perception error of at least `min_perception_error_m`."""
+    evaluation seed). feasible=True: perfect socket and perception; False: component
+    instances drawn from the scenario's defect and perception models for which the
+    perceived pose x* collides but some pose inserts (InfeasibleNominalInstance)."""
 
     scenario_file: str
     overrides: tuple = ()
     feasible: bool = True
     num_episodes: int = 1
-    min_perception_error_m: float = 0.0003
     metric_names: tuple = (
         "t_insert_s",
         "collisions",
@@ -107,9 +107,8 @@ class EpisodeObjective:
         rows = []
         for k in range(self.num_episodes):
             episode_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
-            if not self.feasible:
-                scenario = _WithPerceptionError(scenario, episode_seed, self.min_perception_error_m)
-            report = RunEpisode(scenario, params=dict(params), seed=episode_seed).report
+            instance = None if self.feasible else InfeasibleNominalInstance(scenario, episode_seed)
+            report = RunEpisode(scenario, params=dict(params), seed=episode_seed, instance=instance).report
             rows.append(report)
         mean = lambda key: float(np.mean([float(r[key]) for r in rows]))  # noqa: E731
         return Evaluation(
@@ -126,14 +125,24 @@ class EpisodeObjective:
         )
 
 
-def _WithPerceptionError(scenario, seed: int, magnitude_m: float):
-    """The scenario with an explicit perception error of the given size, random direction."""
-    import dataclasses
+def InfeasibleNominalInstance(scenario, seed: int, max_draws: int = 10000):
+    """The first component instance drawn (reproducibly from seed) from the scenario's
+    models whose perceived pose x* does not insert while some pose does: the paper's
+    fine-tuning tasks. Un-insertable draws are skipped (they score the same whatever the
+    parameters, and would only add noise to the reward)."""
+    from drake_insert.components import sample_instance, tolerance_m
+    from drake_insert.pim_bench import Task
 
-    angle = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
-    error = [float(magnitude_m * np.cos(angle)), float(magnitude_m * np.sin(angle))]
-    instance = dataclasses.replace(scenario.instance, perception_error_m=error)
-    return dataclasses.replace(scenario, instance=instance)
+    delta = tolerance_m(scenario.component, scenario.board)
+    rng = np.random.default_rng(seed)
+    for _ in range(max_draws):
+        instance = sample_instance(scenario.component, scenario.defects, scenario.perception, scenario.instance, rng)
+        task = Task.FromInstance(instance)
+        if not task.feasible(np.zeros(2), delta) and task.insertable(delta):
+            return instance
+    raise ValueError(
+        f"defects/perception: no instance in {max_draws} draws has an infeasible but insertable perceived pose"
+    )
 
 
 def MakeObjective(group: str, scenario_file: str, overrides=(), num_tasks: int = 100, num_episodes: int = 1):

@@ -80,12 +80,15 @@ class EpisodeObjective:
     """Eq. (5) averaged over `num_episodes` full-physics episodes (seeds derived from the
     evaluation seed). feasible=True: perfect socket and perception; False: component
     instances drawn from the scenario's defect and perception models for which the
-    perceived pose x* collides but some pose inserts (InfeasibleNominalInstance)."""
+    perceived pose x* collides but some pose inserts (InfeasibleNominalInstance), the same
+    num_episodes instances (from task_seed) for every candidate, so that candidates are
+    compared on the same sockets, as on the robot."""
 
     scenario_file: str
     overrides: tuple = ()
     feasible: bool = True
     num_episodes: int = 1
+    task_seed: int = 2024
     metric_names: tuple = (
         "t_insert_s",
         "collisions",
@@ -107,7 +110,8 @@ class EpisodeObjective:
         rows = []
         for k in range(self.num_episodes):
             episode_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
-            instance = None if self.feasible else InfeasibleNominalInstance(scenario, episode_seed)
+            task_seed = int(np.random.SeedSequence([self.task_seed, k]).generate_state(1)[0])
+            instance = None if self.feasible else InfeasibleNominalInstance(scenario, task_seed)
             report = RunEpisode(scenario, params=dict(params), seed=episode_seed, instance=instance).report
             rows.append(report)
         mean = lambda key: float(np.mean([float(r[key]) for r in rows]))  # noqa: E731

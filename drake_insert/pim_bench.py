@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drake_insert.components import ComponentInstance, feasible_offsets, is_insertable, sample_instance, tolerance_m
+from drake_insert.learning.rewards import PimReward
 from drake_insert.scenario import Scenario
 from drake_insert.systems.pim import (
     AdaptationPolicy,
@@ -108,6 +109,10 @@ def Summarize(results: list[TaskResult], insertable: np.ndarray, max_trials: int
     ins, non = insertable, ~insertable
     t = np.concatenate([r.t_comp_s for r in results])
     capped = np.where(ok, attempts, max_trials + 1)
+    t_task = np.array([float(np.sum(r.t_comp_s)) for r in results])
+    # Eq. (6) per task, the reward the `pim` learning phase maximizes (here over the
+    # insertable tasks: a task that cannot be inserted scores -100 - 2L whatever PIM does).
+    reward = np.array([PimReward(not r.success, r.attempts, t) for r, t in zip(results, t_task)])
     mean = lambda v: float(np.mean(v)) if len(v) else math.nan  # noqa: E731
     return {
         "num_tasks": len(results),
@@ -120,6 +125,8 @@ def Summarize(results: list[TaskResult], insertable: np.ndarray, max_trials: int
         "false_give_up_rate": mean(gave_up[ins]),
         "t_comp_median_s": float(np.median(t)),
         "t_comp_p95_s": float(np.percentile(t, 95)),
+        "t_comp_per_task_s": mean(t_task[ins]),
+        "mean_reward_eq6": mean(reward[ins]),
     }
 
 
@@ -167,15 +174,15 @@ def FormatPimBench(results: dict) -> str:
     """A markdown table of RunPimBench results (attempts, rates in %, times in ms)."""
     header = (
         "| policy | success % | attempts (success) | attempts (capped) | give-up % (non-ins.) "
-        "| attempts to give up | false give-up % | t median ms | t p95 ms |"
+        "| attempts to give up | false give-up % | t median ms | t p95 ms | reward eq. (6) |"
     )
-    rows = [header, "|" + "---|" * 9]
+    rows = [header, "|" + "---|" * 10]
     for name, m in results.items():
         rows.append(
             f"| {name} | {100 * m['success_rate']:.1f} | {m['mean_attempts_success']:.2f} "
             f"| {m['mean_attempts_capped']:.2f} | {100 * m['uninsertable_given_up_rate']:.1f} "
             f"| {m['mean_attempts_to_give_up']:.2f} | {100 * m['false_give_up_rate']:.1f} "
-            f"| {1e3 * m['t_comp_median_s']:.2f} | {1e3 * m['t_comp_p95_s']:.2f} |"
+            f"| {1e3 * m['t_comp_median_s']:.2f} | {1e3 * m['t_comp_p95_s']:.2f} | {m['mean_reward_eq6']:.2f} |"
         )
     return "\n".join(rows)
 

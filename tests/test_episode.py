@@ -89,3 +89,21 @@ def test_pim_inserts_a_bent_pin_under_a_large_perception_error():
     assert r["max_contact_force_N"] < 20.0 and r["longest_above_5N_s"] < 0.05
     assert r["final_xy_error_m"] <= 0.0002  # every pin tip within δ of its true hole
     _assert_fig3(result)
+
+
+def test_the_fast_cell_detects_and_recovers_like_the_paper_cell():
+    """paper_cell_point.yaml (point contact, 4 ms step, 250 Hz F/T): the same scripted
+    recovery as above, with the alarm and the lift as safe as at 2 ms."""
+    from drake_insert.scenario import FAST_SCENARIO
+
+    scenario = LoadScenario(FAST_SCENARIO, CLEAN)
+    assert scenario.plant.time_step == 0.004 and scenario.plant.contact_model == "point"
+    n = scenario.component.num_pins
+    instance = ComponentInstance(pin_offsets_m=np.zeros((n, 2)), perception_error_m=np.array([0.0004, 0.0]))
+    result = RunEpisode(scenario, policy=ScriptedPolicy([[0.0, 0.0], [-0.0004, 0.0]]), instance=instance)
+    r = result.report
+    assert r["success"] and r["attempts"] == 2 and r["collisions"] == 1 and r["collisions_undetected"] == 0
+    assert 2.0 < r["max_contact_force_N"] < 20.0 and r["longest_above_5N_s"] < 0.05
+    reactions = _reaction_times_s(result, scenario.sia.collision_threshold_N)
+    assert len(reactions) == 1 and 0.0 <= reactions[0] <= 0.012  # three 4 ms samples
+    _assert_fig3(result)

@@ -171,7 +171,8 @@ def _progress(name: str, done: int, total: int, width: int = 30) -> None:
 
 
 def FormatPimBench(results: dict) -> str:
-    """A markdown table of RunPimBench results (attempts, rates in %, times in ms)."""
+    """A markdown table of RunPimBench results (attempts, rates in %, times in ms); the
+    reward column is nan for results saved before it existed."""
     header = (
         "| policy | success % | attempts (success) | attempts (capped) | give-up % (non-ins.) "
         "| attempts to give up | false give-up % | t median ms | t p95 ms | reward eq. (6) |"
@@ -182,7 +183,7 @@ def FormatPimBench(results: dict) -> str:
             f"| {name} | {100 * m['success_rate']:.1f} | {m['mean_attempts_success']:.2f} "
             f"| {m['mean_attempts_capped']:.2f} | {100 * m['uninsertable_given_up_rate']:.1f} "
             f"| {m['mean_attempts_to_give_up']:.2f} | {100 * m['false_give_up_rate']:.1f} "
-            f"| {1e3 * m['t_comp_median_s']:.2f} | {1e3 * m['t_comp_p95_s']:.2f} | {m['mean_reward_eq6']:.2f} |"
+            f"| {1e3 * m['t_comp_median_s']:.2f} | {1e3 * m['t_comp_p95_s']:.2f} | {m.get('mean_reward_eq6', math.nan):.2f} |"
         )
     return "\n".join(rows)
 

@@ -302,11 +302,11 @@ def test_spiral_steps_about_delta_and_covers_the_disc(delta_m):
 
 
 def test_pim_needs_fewer_attempts_than_random_on_the_same_tasks(scenario):
-    # PIM's assumed Sigma set to the benchmark's camera sigma (0.1 mm); with the Table I
-    # default Sigma = 0.3 mm PIM is barely better than random here (docs/PIM.md). Measured
-    # at the paper's learned search parameters, 200 tasks, seeds 1-8: random minus PIM
-    # mean_attempts_capped = 1.30 ± 0.34 (std over seeds, smallest 0.81; 1.78 at seed 0);
-    # a PIM that ignored its failures would score like random. The margin 0.4 is 2.6 std
+    # PIM's assumed Sigma set to the benchmark's camera sigma (0.1 mm, as in the paper cell);
+    # with the Table I default Sigma = 0.3 mm PIM is no better than random (docs/PIM.md).
+    # Measured at the paper's learned search parameters, 200 tasks, seeds 1-8: random minus
+    # PIM mean_attempts_capped = 1.37 ± 0.35 (std over seeds, smallest 0.74; 1.51 at seed 0);
+    # a PIM that ignored its failures would score like random. The margin 0.4 is 2.8 std
     # below the mean.
     cfg = PimConfig(**PAPER_LEARNED_PIM, sigma_x_m=0.1 * MM, sigma_y_m=0.1 * MM)
     r = RunPimBench(scenario, ["pim", "random"], 200, seed=0, pim_config=cfg, progress=False)

@@ -4,9 +4,9 @@ occt.v_S: 106.83238567626357
 occt.horizon_s: 0.7503031342773006
 occt.rate_hz: 11.318202308324889
 sia.alignment_offset_m: 0.0195175316059093
-pim.num_samples: 710
-pim.num_generations: 18
-pim.population_size: 21
-pim.num_elite: 8
-pim.sigma_x_m: 6.537563755729953e-05
-pim.sigma_y_m: 7.189542029324586e-05
+pim.num_samples: 997
+pim.num_generations: 16
+pim.population_size: 6
+pim.num_elite: 6
+pim.sigma_x_m: 0.0001301433032358097
+pim.sigma_y_m: 0.00013250557990898332

@@ -18,11 +18,10 @@ Archimedean spiral, and a dense-grid maximizer of the same posterior (the refere
 import abc
 import dataclasses
 import math
-import pickle
 from dataclasses import dataclass, field
 from typing import Protocol
 
-import cma
+from cma import purecma
 import numpy as np
 import scipy.optimize
 
@@ -314,15 +313,21 @@ class TolerancePosterior:
         return np.where(accept[:, None, None], d_new, d)
 
 
-class _NormalSampler:
-    """The standard-normal source handed to CMA-ES as its `randn` option, so that it draws
-    from our seeded generator instead of the global numpy state."""
+class _EliteCmaParameters(purecma.CMAESParameters):
+    """The strategy parameters of cma's `purecma.CMAES` for PIM's 2-D search with
+    `num_elite` parents out of `popsize` samples (purecma itself always takes popsize/2):
+    purecma's own weights and learning rates for mu = num_elite, computed as for
+    2 * num_elite samples, then the population widened to popsize with zero weights and
+    the two population-dependent constants (step-size damping, eigen-decomposition gap)
+    recomputed for popsize with purecma's formulas."""
 
-    def __init__(self):
-        self.rng = np.random.default_rng(0)  # replaced by the policy's before each search
-
-    def __call__(self, *shape: int) -> np.ndarray:
-        return self.rng.standard_normal(shape)
+    def __init__(self, popsize: int, num_elite: int):
+        super().__init__(2, 2 * num_elite)
+        n = self.dimension
+        self.lam = popsize
+        self.weights = (self.weights + [0.0] * popsize)[:popsize]
+        self.damps = 2 * self.mueff / self.lam + 0.3 + self.cs
+        self.lazy_gap_evals = 0.5 * n * self.lam * (self.c1 + self.cmu) ** -1 / n**2
 
 
 class _PosteriorPolicy(abc.ABC):
@@ -394,21 +399,21 @@ class PimPolicy(_PosteriorPolicy):
     CMA-ES starts at the best of a cheap candidate set (the nominal pose and the
     feasible-region centres of num_candidates samples) with step sigma0 ~ delta, and
     returns the best pose evaluated. It runs in normalized coordinates x = x0 + sigma0 * z,
-    so every search starts from the same state (mean 0, step 1): one CMAEvolutionStrategy
-    is built per policy and kept pickled (8 kB), and each search unpickles it (~0.5 ms),
-    because its constructor (option parsing, ~4 ms) would otherwise dominate."""
+    so every search starts from the same state (mean 0, step 1). The CMA-ES is cma's
+    `purecma.CMAES` with Nelite parents (`_EliteCmaParameters`): for a 2-D search its
+    per-generation cost is ~0.5 ms against ~3 ms for `cma.CMAEvolutionStrategy`, whose
+    bookkeeping (solution archives keyed by every candidate's bytes) was most of PIM's
+    computation at Table I's population sizes."""
 
     def __init__(self, config: PimConfig, component: ComponentSpec, board: BoardSpec, defects: DefectModel):
         self.sigma0_m = config.cma_sigma0_per_tolerance * tolerance_m(component, board)
-        options = {
-            "popsize": int(config.population_size),
-            "CMA_mu": int(min(config.num_elite, config.population_size)),
-            "maxiter": int(config.num_generations),
-            "randn": _NormalSampler(),
-            "verbose": -9,
-        }
-        self._cma_start = pickle.dumps(cma.CMAEvolutionStrategy(np.zeros(2), 1.0, options))
+        popsize = int(config.population_size)
+        self._cma_parameters = _EliteCmaParameters(popsize, int(min(config.num_elite, popsize)))
         super().__init__(config, TolerancePosterior.FromConfig(config, component, board, defects))
+
+    def _normal(self, mean: float, std: float) -> float:
+        """purecma's `randn`: draws from the policy's seeded stream."""
+        return mean + std * self.rng.standard_normal()
 
     def _maximize(self) -> tuple[np.ndarray, float]:
         post = self.posterior
@@ -419,8 +424,8 @@ class PimPolicy(_PosteriorPolicy):
         best = int(np.argmax(p))
         best_xy, best_p = candidates[best], float(p[best])
         x0 = best_xy
-        es = pickle.loads(self._cma_start)
-        es.opts["randn"].rng = self.rng  # CMA-ES draws from the policy's seeded stream
+        es = purecma.CMAES([0.0, 0.0], 1.0, popsize=self._cma_parameters.lam, randn=self._normal)
+        es.params = self._cma_parameters
         for generation in range(self.config.num_generations):
             z = es.ask()
             xy = x0 + self.sigma0_m * np.array(z)
@@ -431,7 +436,7 @@ class PimPolicy(_PosteriorPolicy):
             if generation + 1 == self.config.num_generations:
                 break  # the last update would be unused
             es.tell(z, list(-p))
-            if es.stop():  # e.g. 'tolflatfitness': the population sits on one plateau of P
+            if es.stop():  # e.g. 'tolfun': the population sits on one plateau of P
                 break
         return best_xy.copy(), best_p
 

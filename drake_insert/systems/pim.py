@@ -21,9 +21,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from cma import purecma
 import numpy as np
 import scipy.optimize
+from cma import purecma
 
 from drake_insert.components import BoardSpec, ComponentSpec, DefectModel, tolerance_m
 

@@ -7,9 +7,11 @@ from a task seed the learner never saw, the same sockets and policy seeds for ev
 """
 
 import argparse
+import sys
 
 from drake_insert.learning.objectives import EpisodeObjective
 from drake_insert.learning.parameters import Defaults, LoadParams
+from drake_insert.scenario import FAST_SCENARIO, ScenarioError
 
 
 def main() -> None:
@@ -18,11 +20,16 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--task-seed", type=int, default=7777)
     parser.add_argument("--seed", type=int, default=0, help="policy seeds")
-    parser.add_argument("--scenario", default="diagrams/paper_cell_point.yaml")
+    parser.add_argument("--scenario", default=str(FAST_SCENARIO))
     args = parser.parse_args()
     objective = EpisodeObjective(args.scenario, feasible=False, num_episodes=args.episodes, task_seed=args.task_seed)
-    for name in args.params:
-        params = Defaults() if name == "defaults" else {**Defaults(), **LoadParams(name)}
+    try:  # every file is checked before the first episode runs
+        files = {name: {} if name == "defaults" else LoadParams(name) for name in args.params}
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    for name, given in files.items():
+        params = {**Defaults(), **given}
         evaluation = objective.evaluate(params, args.seed)
         metrics = ", ".join(f"{k} {v:.3g}" for k, v in evaluation.metrics.items())
         print(f"{name}: reward {evaluation.reward:.2f} ({metrics})")

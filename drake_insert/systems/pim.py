@@ -371,15 +371,16 @@ class _PosteriorPolicy(abc.ABC):
         if self.posterior.exhausted:
             return Proposal(np.zeros(2), 0.0, True)
         xy_m, p = self._maximize()
-        if self._nominal_is_as_good_as(xy_m):
-            xy_m, p = np.zeros(2), float(self.posterior.success_probability(np.zeros(2)))
+        ok = self.posterior.model.feasible(np.array([xy_m, np.zeros(2)]), self.posterior.tip_offsets_m)
+        if self._nominal_is_as_good(ok[0], ok[1]):
+            xy_m, p = np.zeros(2), float(np.mean(ok[1]))  # = success_probability(0)
         return Proposal(xy_m, p, p < self.config.uninsertable_probability_threshold)
 
-    def _nominal_is_as_good_as(self, xy_m: np.ndarray) -> bool:
-        """Whether the nominal pose has some support and xy is not significantly better."""
-        ok = self.posterior.model.feasible(np.array([xy_m, np.zeros(2)]), self.posterior.tip_offsets_m)
-        only_xy, only_nominal = int(np.sum(ok[0] & ~ok[1])), int(np.sum(ok[1] & ~ok[0]))
-        return bool(ok[1].any()) and only_xy - only_nominal <= self.config.nominal_preference_z * math.sqrt(
+    def _nominal_is_as_good(self, ok_xy: np.ndarray, ok_nominal: np.ndarray) -> bool:
+        """Whether the nominal pose has some support and xy is not significantly better,
+        given which samples each one is feasible for."""
+        only_xy, only_nominal = int(np.sum(ok_xy & ~ok_nominal)), int(np.sum(ok_nominal & ~ok_xy))
+        return bool(ok_nominal.any()) and only_xy - only_nominal <= self.config.nominal_preference_z * math.sqrt(
             only_xy + only_nominal
         )
 

@@ -8,9 +8,9 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 from pathlib import Path
 
+from drake_insert.files import WriteAtomically
 from drake_insert.scenario import DEFAULT_SCENARIO, DIAGRAMS_DIR, LoadScenario, ScenarioError
 
 EXIT_BAD_INPUT = 2
@@ -26,14 +26,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def WriteJsonAtomically(path: str | Path, data: dict) -> None:
-    """Writes JSON to a temporary file beside `path`, then renames it: never half-written."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=f".{path.name}.", delete=False) as f:
-        json.dump(data, f, indent=2, default=_json_default)
-        f.write("\n")
-        temp = f.name
-    os.replace(temp, path)
+    """Writes `data` as JSON, never half-written (files.WriteAtomically)."""
+    WriteAtomically(path, (json.dumps(data, indent=2, default=_json_default) + "\n").encode())
 
 
 def _json_default(value):

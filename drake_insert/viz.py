@@ -11,7 +11,6 @@ and every belief gets its own object, shown from its time on by an animated `vis
 property: the live page and the recorded replay show the same scene at every time.
 """
 
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import LeafSystem
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_insert.files import WriteAtomically
 from drake_insert.systems.policy import ProposalMessage
 from drake_insert.systems.sia import Mode
 
@@ -76,11 +76,7 @@ def WriteRecording(meshcat: Meshcat, path: str | Path) -> None:
     meshcat.StopRecording()
     meshcat.PublishRecording()
     html = meshcat.StaticHtml()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    temp.write_text(html)
-    os.replace(temp, path)
+    WriteAtomically(path, html.encode())
 
 
 def _Drawable(span_s: tuple) -> bool:

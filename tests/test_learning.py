@@ -6,6 +6,7 @@ import dataclasses
 import importlib.util
 import io
 import math
+import os
 import pickle
 import signal
 import subprocess
@@ -116,6 +117,9 @@ def test_params_file_round_trip(tmp_path):
     assert loaded == params
     assert all(type(loaded[n]) is int for n in PIM[:4]) and type(loaded["occt.v_Q"]) is float
     assert [p.name for p in tmp_path.iterdir()] == ["p.yaml"]  # no temporary file left behind
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "p.yaml").stat().st_mode & 0o777 == 0o666 & ~umask  # not mkstemp's private 0600
     (tmp_path / "partial.yaml").write_text("occt.v_Q: 3\npim.num_samples: 7\n")
     assert LoadParams(tmp_path / "partial.yaml") == {"occt.v_Q": 3.0, "pim.num_samples": 7}
 

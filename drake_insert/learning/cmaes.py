@@ -32,6 +32,7 @@ import cma
 import numpy as np
 import yaml
 
+from drake_insert.files import WriteAtomically
 from drake_insert.learning.executors import Executor, ProcessExecutor
 from drake_insert.learning.objective import EvaluationRecord, EvaluationSeed, Objective, SafeEvaluate, Value
 from drake_insert.learning.parameters import (
@@ -42,7 +43,6 @@ from drake_insert.learning.parameters import (
     RepairParams,
     SaveParams,
     ValidateParams,
-    WriteAtomically,
 )
 from drake_insert.learning.rewards import WORST_INSERTION_REWARD
 from drake_insert.scenario import ScenarioError

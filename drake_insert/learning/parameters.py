@@ -12,14 +12,14 @@ allowed range.
 """
 
 import math
-import os
-import tempfile
 import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
 import yaml
+
+from drake_insert.files import WriteAtomically
 
 Value = float | int
 
@@ -179,19 +179,3 @@ def SaveParams(path: str | Path, params: Mapping[str, Value]) -> None:
     ordered = {name: checked[name] for name in PARAMETERS if name in checked}
     text = "# drake_insert params file (Table I names; see docs/SLM.md)\n" + yaml.safe_dump(ordered, sort_keys=False)
     WriteAtomically(path, text.encode())
-
-
-def WriteAtomically(path: str | Path, data: bytes) -> None:
-    """Writes a file so that readers (and a run killed mid-write) see the old or the new
-    content, never a mix: a temporary file in the same folder, fsync, then os.replace."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

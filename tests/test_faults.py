@@ -6,7 +6,8 @@ import pytest
 from drake_insert.components import ComponentInstance
 from drake_insert.episode import RunEpisode
 from drake_insert.scenario import LoadScenario
-from drake_insert.systems.policy import ScriptedPolicy
+from drake_insert.systems.pim import PimConfig, PimPolicy
+from drake_insert.systems.policy import FaultyPolicy, ScriptedPolicy
 from drake_insert.systems.sia import Mode, TimelineViolations
 from tests.conftest import CLEAN
 
@@ -63,3 +64,14 @@ def test_latency_jitter_bias_noise_and_dropout_still_insert_safely():
     assert r["success"] and r["collisions"] >= 1
     assert r["collisions_occurred"] >= 1 and r["collisions_undetected"] == 0  # every collision was detected
     assert r["max_contact_force_N"] < 20.0 and r["longest_above_5N_s"] < 0.05
+
+
+def test_a_fault_injected_policy_still_shows_its_belief():
+    """Meshcat draws policy.belief_points_m(); wrapping PIM for fault injection keeps it."""
+    s = LoadScenario()
+    pim = PimPolicy(PimConfig(num_samples=50), s.component, s.board, s.defects)
+    faulty = FaultyPolicy(pim, mode="raise", after_failures=1, delay_s=0.0)
+    faulty.reset(3)
+    faulty.propose()
+    assert faulty.belief_points_m().shape == (50, 2)
+    assert np.array_equal(faulty.belief_points_m(), pim.belief_points_m())

@@ -91,6 +91,10 @@ class FaultyPolicy:
         self._failures += 1
         self.policy.report_failure(xy_m)
 
+    def belief_points_m(self) -> np.ndarray:
+        """The wrapped policy's belief, so a fault-injected run still draws it."""
+        return _BeliefPoints(self.policy)
+
 
 @dataclass
 class _PolicyState:

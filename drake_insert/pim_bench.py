@@ -127,6 +127,10 @@ def Summarize(results: list[TaskResult], insertable: np.ndarray, max_trials: int
         "t_comp_p95_s": float(np.percentile(t, 95)),
         "t_comp_per_task_s": mean(t_task[ins]),
         "mean_reward_eq6": mean(reward[ins]),
+        # Fraction of insertable tasks inserted within k attempts, k = 1..max_trials: the
+        # curve any give-up rule trades against (giving up after k failures discards
+        # 1 - success_within_attempts[k - 1] of the insertable tasks).
+        "success_within_attempts": [mean(ok[ins] & (attempts[ins] <= k)) for k in range(1, max_trials + 1)],
     }
 
 

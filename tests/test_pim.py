@@ -323,6 +323,9 @@ def test_bench_metrics_are_consistent(scenario):
         assert m["false_give_up_rate"] == 0.0  # the baselines never give up
         assert 1.0 <= m["mean_attempts_success"] <= m["mean_attempts_capped"] <= 21.0
         assert 0.0 <= m["t_comp_median_s"] <= m["t_comp_p95_s"]
+        within = m["success_within_attempts"]  # fraction of insertable tasks inserted by attempt k
+        assert len(within) == 20 and np.all(np.diff(within) >= 0.0)
+        assert within[-1] == pytest.approx(m["success_rate"])
     assert r["spiral"]["insertable_tasks"] == r["random"]["insertable_tasks"]
     with pytest.raises(ValueError, match="unknown name 'bogus'"):
         MakePolicy("bogus", scenario, PimConfig())

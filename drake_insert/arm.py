@@ -4,6 +4,7 @@ Used by the simulated station (with the socket's contact geometry) and by the ar
 plants that OCCT's inverse kinematics and the inverse-dynamics controller need."""
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -57,6 +58,15 @@ def MakeParser(plant: MultibodyPlant) -> Parser:
     return parser
 
 
+def _AddModelFromUrl(parser: Parser, url: str) -> ModelInstanceIndex:
+    """Adds the one model of a package:// SDFormat file, parsed from its text: Drake 1.51
+    spends ~55 ms on every SDFormat file it opens by path and ~3 ms on the same text, and
+    a diagram build parses the arm 4 times. (Models here hold no relative file URIs.)"""
+    text = Path(parser.package_map().ResolveUrl(url)).read_text()
+    (instance,) = parser.AddModelsFromString(text, "sdf")
+    return instance
+
+
 def X_GraspSocket(component: ComponentSpec) -> RigidTransform:
     """Pose of S in the gripper's grasp frame: the grasp holds the top of the socket body."""
     return RigidTransform([0.0, 0.0, -(component.pin_length_m + component.body_size_m[2])])
@@ -77,8 +87,8 @@ def AddArmWithTool(
     control plants); payload_kg is added to the socket (the compliant grasp's moving mass,
     for a control plant whose grasp is welded)."""
     parser = MakeParser(plant)
-    (ur10,) = parser.AddModelsFromUrl(UR10_SDF_URL)
-    (tool,) = parser.AddModelsFromUrl(TOOL_SDF_URL)
+    ur10 = _AddModelFromUrl(parser, UR10_SDF_URL)
+    tool = _AddModelFromUrl(parser, TOOL_SDF_URL)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", ur10))
     plant.WeldFrames(plant.GetFrameByName(FLANGE_FRAME, ur10), plant.GetFrameByName("ft_sensor", tool))
     nominal = instance or ComponentInstance(

@@ -47,11 +47,25 @@ def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _check_output_path(path: str | None, option: str) -> None:
+    """Fails before any work if the output file could not be written at the end."""
     if path is None:
         return
-    parent = Path(path).resolve().parent
-    if parent.exists() and not os.access(parent, os.W_OK):
-        raise ScenarioError(f"{option}: cannot write into '{parent}'")
+    if Path(path).is_dir():
+        raise ScenarioError(f"{option}: '{path}' is a folder; expected a file path")
+    _check_output_folder(str(Path(path).resolve().parent), option)
+
+
+def _check_output_folder(path: str, option: str) -> None:
+    """Fails before any work if the output folder could not be made or written into."""
+    folder = Path(path).resolve()
+    if folder.exists() and not folder.is_dir():
+        raise ScenarioError(f"{option}: '{path}' is a file; expected a folder")
+    while not folder.exists():  # the folders still to be made go under the nearest existing one
+        folder = folder.parent
+    if not folder.is_dir():
+        raise ScenarioError(f"{option}: cannot make a folder under the file '{folder}'")
+    if not os.access(folder, os.W_OK):
+        raise ScenarioError(f"{option}: cannot write into '{folder}'")
 
 
 def _load_params(path: str | None) -> dict:
@@ -201,6 +215,7 @@ def _cmd_learn(args) -> int:
     from drake_insert.learning.objectives import MakeObjective
 
     LoadScenario(args.scenario, args.set)  # fail fast on a bad scenario, before any worker starts
+    _check_output_folder(args.out, "--out")
     if args.generations < 1:
         raise ScenarioError(f"--generations: {args.generations} is not allowed; expected an integer >= 1")
     if args.popsize is not None and args.popsize < 2:
@@ -235,6 +250,7 @@ def _cmd_campaign(args) -> int:
     from drake_insert.learning.executors import MakeExecutor
 
     _check_output_path(args.json, "--json")
+    _check_output_path(args.figure, "--figure")
     if args.episodes < 1:
         raise ScenarioError(f"--episodes: {args.episodes} is not allowed; expected an integer >= 1")
     LoadScenario(args.scenario, args.set)  # fail fast on a bad scenario
@@ -254,7 +270,7 @@ def _cmd_report(args) -> int:
     report.json (the measured numbers beside the paper's) into --out."""
     from drake_insert.plots import MakeReport
 
-    _check_output_path(str(Path(args.out) / "report.json"), "--out")
+    _check_output_folder(args.out, "--out")
     for option, value in (("--tasks", args.tasks), ("--greedy-tasks", args.greedy_tasks)):
         if value < 1:
             raise ScenarioError(f"{option}: {value} is not allowed; expected an integer >= 1")

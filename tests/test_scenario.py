@@ -73,3 +73,24 @@ def test_cli_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path):
     assert result.stderr.strip().count("\n") == 0 and "board.holes" in result.stderr
     assert "Traceback" not in result.stderr
     assert not report.exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["pim-bench", "--tasks", "1", "--json", "{dir}"], "--json: '{dir}' is a folder; expected a file path"),
+        (["pim-bench", "--tasks", "1", "--json", "{file}/out.json"], "--json: '{file}' is a file; expected a folder"),
+        (["learn", "--group", "pim", "--out", "{file}"], "--out: '{file}' is a file; expected a folder"),
+        (["simulate", "--record", "{dir}"], "--record: '{dir}' is a folder; expected a file path"),
+    ],
+)
+def test_cli_rejects_an_unwritable_output_before_any_work(tmp_path, args, message):
+    """An output that could not be written at the end fails at once (exit 2, one line),
+    instead of a traceback after a long run whose results would be lost."""
+    some_file = tmp_path / "a_file"
+    some_file.write_text("keep me\n")
+    fill = lambda text: text.format(dir=tmp_path, file=some_file)  # noqa: E731
+    result = subprocess.run([sys.executable, "-m", "drake_insert", *map(fill, args)], capture_output=True, text=True)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.strip().count("\n") == 0 and fill(message) in result.stderr
+    assert some_file.read_text() == "keep me\n" and sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]

@@ -24,7 +24,7 @@ perception:
   sigma_x_m: 0.0001
   sigma_y_m: 0.0001
 episode:
-  max_sim_time_s: 60.0   # on the robot: 60 s of real time at most
+  max_sim_time_s: 120.0  # on the robot: real time at most (SIA's 20 attempts take ~75 s)
 hardware:
   ur_rtde:
     robot_ip: ""          # given with --robot-ip

@@ -104,7 +104,9 @@ class FaultConfig:
 class EpisodeConfig:
     """Limits of one simulated episode."""
 
-    max_sim_time_s: float = 60.0
+    # A watchdog above SIA's own stopping rule: its 20 attempts (sia.max_failures) on a
+    # socket that never fits take ~74 s at the Table I defaults.
+    max_sim_time_s: float = 120.0
     log_period_s: float = 0.002
 
 

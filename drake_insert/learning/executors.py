@@ -25,16 +25,22 @@ def DefaultWorkers() -> int:
     return len(os.sched_getaffinity(0))
 
 
-class SerialExecutor:
-    """Runs every evaluation in this process, in order (debugging, and the reference)."""
-
-    workers = 1
+class _StartedInWith:
+    """`with executor:` calls start() on entry and close() on exit."""
 
     def __enter__(self):
+        self.start()
         return self
 
     def __exit__(self, *exc):
+        self.close()
         return False
+
+
+class SerialExecutor(_StartedInWith):
+    """Runs every evaluation in this process, in order (debugging, and the reference)."""
+
+    workers = 1
 
     def start(self) -> None:
         pass
@@ -65,7 +71,7 @@ def _Ready() -> int:
     return os.getpid()
 
 
-class ProcessExecutor:
+class ProcessExecutor(_StartedInWith):
     """A local pool of `workers` processes (default: one per core), started with 'spawn'
     (or 'forkserver'): Drake objects do not survive a fork, so each worker starts clean."""
 
@@ -75,14 +81,6 @@ class ProcessExecutor:
         self.workers = workers or DefaultWorkers()
         self._context = context
         self._pool: concurrent.futures.ProcessPoolExecutor | None = None
-
-    def __enter__(self):
-        self.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
 
     def start(self) -> None:
         """Starts the worker processes and waits until each has answered once."""
@@ -112,7 +110,7 @@ def _Apply(fn: Callable, *args) -> Any:
     return fn(*args)
 
 
-class RayExecutor:
+class RayExecutor(_StartedInWith):
     """Runs each evaluation as a Ray task. With `address=None` it starts a local cluster
     with `workers` CPUs (default: one per core), no dashboard, and every server on
     loopback; with `address` ("ray://..." or "host:port", or "auto") it joins an existing
@@ -123,14 +121,6 @@ class RayExecutor:
         self._address = address
         self._ray = None
         self._remote = None
-
-    def __enter__(self):
-        self.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
 
     def start(self) -> None:
         """Starts (or joins) the cluster and waits until `workers` tasks ran once."""

@@ -223,6 +223,7 @@ def _Report(scenario: Scenario, built: InsertionDiagram, context, wall_s: float)
         "max_contact_force_N": force.max_contact_force_N,
         "time_above_5N_s": force.time_above_5N_s,
         "longest_above_5N_s": force.longest_above_5N_s,
+        "max_tare_residual_N": stats.max_tare_residual_N,
         "insertion_time_s": stats.t_insert_s,
         "final_xy_error_m": final_xy_error,
         "max_horizontal_tracking_error_m": _MaxHorizontalDeviation(times, p_WS, mode),

@@ -9,6 +9,7 @@ decision period (10 Hz in the paper). Outputs are copies of state.
 
 import dataclasses
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,6 +64,11 @@ class SiaConfig:
     # INSERT runs two sub-goals: down to this height above the board (OCCT phase "insert"),
     # then slowly to x̂* (phase "contact"), where the pins meet the board.
     approach_clearance_m: float = 0.001
+    # This long after each tare (in free air, the arm just leaving the alignment pose) SIA
+    # takes the reading as the zero of its collision check: what an imperfect tare or a
+    # drifted sensor leaves would otherwise shift the 2 N threshold by as much. Until then
+    # it checks the reading itself.
+    tare_check_delay_s: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -101,6 +107,8 @@ class EpisodeStats:
     timeline: list = field(default_factory=list)  # [(t_s, Mode)]
     attempted_xy_m: list = field(default_factory=list)  # offsets tried, in order
     collision_times_s: list = field(default_factory=list)  # detection times
+    # Largest reading left after a tare, at rest in free air (N): a healthy sensor's is ~0.
+    max_tare_residual_N: float = 0.0
     success_probabilities: list = field(default_factory=list)  # policy's estimate per attempt
 
 
@@ -114,6 +122,8 @@ class Memory:
     proposal_used: int = -1
     failed: FailedAttempt = field(default_factory=FailedAttempt)
     tare_requests: int = 0
+    force_zero_N: np.ndarray = field(default_factory=lambda: np.zeros(3))  # see SiaConfig.tare_check_delay_s
+    force_zero_due_s: float = math.inf  # when to take force_zero_N (after a tare)
     mode_entered_s: float = 0.0
     next_decision_s: float = 0.0
     stats: EpisodeStats = field(default_factory=EpisodeStats)
@@ -145,8 +155,18 @@ class SiaLogic:
             return memory
         return self._fail(memory, t, f"fault: {fault}")
 
-    def check_force(self, memory: Memory, force_N: float, t: float) -> Memory:
-        """At every sensor sample: a collision while aligning or inserting → SAFE (lift)."""
+    def check_force(self, memory: Memory, f_N: np.ndarray, t: float) -> Memory:
+        """At every sensor sample (f_N: the tared force reading, 3 components): a collision
+        while aligning or inserting → SAFE (lift). A collision is a reading more than the
+        threshold away from the zero taken after the last tare."""
+        if t >= memory.force_zero_due_s:  # only while INSERT's approach has just begun, in free air
+            memory = _copy(memory)
+            memory.force_zero_due_s = math.inf
+            if memory.mode == Mode.INSERT:
+                memory.force_zero_N = np.array(f_N[:3], float)
+                residual_N = float(np.linalg.norm(memory.force_zero_N))
+                memory.stats.max_tare_residual_N = max(memory.stats.max_tare_residual_N, residual_N)
+        force_N = float(np.linalg.norm(np.subtract(f_N[:3], memory.force_zero_N)))
         if memory.mode not in (Mode.ALIGN, Mode.INSERT) or not force_N > self.config.collision_threshold_N:
             return memory
         m = _copy(memory)
@@ -173,6 +193,7 @@ class SiaLogic:
         if mode == Mode.ALIGN and reached:
             m = _copy(memory)
             m.tare_requests += 1  # zero the F/T sensor before each insertion, at rest above the board
+            m.force_zero_N, m.force_zero_due_s = np.zeros(3), t + self.config.tare_check_delay_s
             m.stats.attempts += 1
             return self._enter(m, Mode.INSERT, t, goal=(self.approach_pose(memory.xy_m), "insert"))
         if mode == Mode.INSERT and reached and memory.goal.phase == "insert":
@@ -302,11 +323,11 @@ class SafeInsertionAgent(LeafSystem):
         if fault:
             state.get_mutable_abstract_state(self._memory).set_value(self._logic.check_fault(memory, fault, t))
             return
-        force_N = float(np.linalg.norm(self._wrench.Eval(context)[:3]))
-        updated = self._logic.check_force(memory, force_N, t)
+        f_N = self._wrench.Eval(context)[:3]
+        updated = self._logic.check_force(memory, f_N, t)
         if t >= memory.next_decision_s - 1e-9:
             observation = Observation(
-                force_N=force_N,
+                force_N=float(np.linalg.norm(f_N)),
                 p_WS_m=self._pose.Eval(context).translation(),
                 occt=self._occt.Eval(context),
                 proposal=self._proposal.Eval(context),

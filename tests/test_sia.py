@@ -1,5 +1,7 @@
 """SIA's state machine: pure-logic tests (no Diagram) and closed-loop episodes (full physics)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform
@@ -52,8 +54,13 @@ def test_align_then_insert_then_release_then_done(logic):
     assert TimelineViolations(m.stats.timeline) == []
 
 
+def _zeroed(logic, m, t_s):
+    """SIA's first sample after the tare requested at t_s: a healthy sensor in free air reads 0."""
+    return logic.check_force(m, np.zeros(3), t_s + logic.zero_delay_s)
+
+
 def test_collision_lifts_reports_and_retries_with_the_new_proposal(logic):
-    m = logic.decide(_start(logic), _obs(_start(logic)), 0.5)  # INSERT
+    m = _zeroed(logic, logic.decide(_start(logic), _obs(_start(logic)), 0.5), 0.5)  # INSERT
     assert logic.check_force(m, [0.0, 0.0, -1.9], 0.51) is m  # below the 2 N threshold: nothing happens
     m = logic.check_force(m, [0.0, 0.0, -2.5], 0.51)
     assert m.mode == Mode.SAFE and m.stats.collisions == 1 and m.failed.failures == 1
@@ -70,27 +77,31 @@ def test_collision_lifts_reports_and_retries_with_the_new_proposal(logic):
 def test_the_zero_taken_after_each_tare_cancels_what_the_tare_left(logic):
     """A sensor whose tare leaves 1 N (campaign seed 1676000915: bias (0.54, 0.72, 0.51) N
     read a 2.44 N contact as 1.98 N) reads a 2.2 N contact against the bias as 1.2 N: with
-    the zero taken in free air after the tare, SIA sees 2.2 N and lifts."""
+    the zero taken after the tare, at rest in free air, SIA sees 2.2 N and lifts."""
     bias_N = np.array([0.535, 0.72, 0.506])
     contact_N = -2.2 * bias_N / np.linalg.norm(bias_N)
     assert np.linalg.norm(contact_N + bias_N) < logic.config.collision_threshold_N < np.linalg.norm(contact_N)
     m = logic.decide(_start(logic), _obs(_start(logic)), 0.5)  # INSERT: tare requested at 0.5 s
     assert m.mode == Mode.INSERT and m.tare_requests == 1
-    m = logic.check_force(m, bias_N, 0.5 + logic.config.tare_check_delay_s)  # free air
+    m = logic.check_force(m, bias_N, 0.5 + logic.zero_delay_s)  # free air, at rest
     assert m.force_zero_N == pytest.approx(bias_N)
     assert m.stats.max_tare_residual_N == pytest.approx(np.linalg.norm(bias_N))
     assert logic.check_force(m, bias_N + [0.0, 0.0, -1.9], 1.0).mode == Mode.INSERT  # 1.9 N: no alarm
     assert logic.check_force(m, bias_N, 1.0).mode == Mode.INSERT  # the bias alone: no alarm
     lifted = logic.check_force(m, bias_N + contact_N, 1.0)
     assert lifted.mode == Mode.SAFE and lifted.stats.collisions == 1
-    # Before the zero is taken the reading itself is checked (never less safe than that),
-    # and the next tare starts over from zero.
+    # After the next tare the previous zero applies until the new one is taken: the bias
+    # raises no alarm in between.
+    retared = dataclasses.replace(m, force_zero_due_s=1.2)
+    assert logic.check_force(retared, bias_N, 1.1).mode == Mode.INSERT
+    assert logic.check_force(retared, bias_N + [0.0, 0.0, 0.1], 1.2).force_zero_N == pytest.approx(bias_N + [0, 0, 0.1])
+    # Before the first zero the reading itself is checked.
     early = logic.decide(_start(logic), _obs(_start(logic)), 0.5)
-    assert logic.check_force(early, [0.0, 0.0, -2.1], 0.51).mode == Mode.SAFE
+    assert logic.check_force(early, [0.0, 0.0, -2.1], 0.501).mode == Mode.SAFE
 
 
 def test_terminates_on_max_failures_uninsertable_infeasible_and_fault(logic):
-    m = logic.decide(_start(logic), _obs(_start(logic)), 0.5)
+    m = _zeroed(logic, logic.decide(_start(logic), _obs(_start(logic)), 0.5), 0.5)
     m = logic.check_force(m, [0.0, 0.0, -3.0], 0.51)
     m.failed.failures = logic.config.max_failures
     assert logic.decide(m, _obs(m), 1.0).stats.reason == "max_failures"

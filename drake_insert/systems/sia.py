@@ -64,11 +64,6 @@ class SiaConfig:
     # INSERT runs two sub-goals: down to this height above the board (OCCT phase "insert"),
     # then slowly to x̂* (phase "contact"), where the pins meet the board.
     approach_clearance_m: float = 0.001
-    # This long after each tare (in free air, the arm just leaving the alignment pose) SIA
-    # takes the reading as the zero of its collision check: what an imperfect tare or a
-    # drifted sensor leaves would otherwise shift the 2 N threshold by as much. Until then
-    # it checks the reading itself.
-    tare_check_delay_s: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -122,7 +117,7 @@ class Memory:
     proposal_used: int = -1
     failed: FailedAttempt = field(default_factory=FailedAttempt)
     tare_requests: int = 0
-    force_zero_N: np.ndarray = field(default_factory=lambda: np.zeros(3))  # see SiaConfig.tare_check_delay_s
+    force_zero_N: np.ndarray = field(default_factory=lambda: np.zeros(3))  # see SiaLogic.check_force
     force_zero_due_s: float = math.inf  # when to take force_zero_N (after a tare)
     mode_entered_s: float = 0.0
     next_decision_s: float = 0.0
@@ -136,9 +131,13 @@ class Memory:
 class SiaLogic:
     """The state machine of Fig. 3 as pure functions that return a new Memory."""
 
-    def __init__(self, config: SiaConfig, cell: CellFrame):
+    def __init__(self, config: SiaConfig, cell: CellFrame, force_period_s: float = 0.002):
         self.config = config
         self.cell = cell
+        # The first reading after a tare took effect: the sensor tares at its next sample
+        # and SIA sees that sample one period later. The arm is still at rest then (its
+        # next goal reaches the joints after OCCT's poll and the driver's latency).
+        self.zero_delay_s = 2.0 * force_period_s
 
     def alignment_pose(self, xy_m) -> np.ndarray:
         return self.cell.insertion_pose(xy_m) + np.array([0.0, 0.0, self.config.alignment_offset_m])
@@ -158,14 +157,15 @@ class SiaLogic:
     def check_force(self, memory: Memory, f_N: np.ndarray, t: float) -> Memory:
         """At every sensor sample (f_N: the tared force reading, 3 components): a collision
         while aligning or inserting → SAFE (lift). A collision is a reading more than the
-        threshold away from the zero taken after the last tare."""
-        if t >= memory.force_zero_due_s:  # only while INSERT's approach has just begun, in free air
+        threshold away from the zero: the first reading after the last tare (the sensor's
+        start-up tare, and SIA's before each insertion, both at rest in free air). What an
+        imperfect tare or a drifted sensor leaves would otherwise shift the threshold by as
+        much. Before the first zero the reading itself is checked."""
+        if t >= memory.force_zero_due_s - 1e-9:
             memory = _copy(memory)
-            memory.force_zero_due_s = math.inf
-            if memory.mode == Mode.INSERT:
-                memory.force_zero_N = np.array(f_N[:3], float)
-                residual_N = float(np.linalg.norm(memory.force_zero_N))
-                memory.stats.max_tare_residual_N = max(memory.stats.max_tare_residual_N, residual_N)
+            memory.force_zero_N, memory.force_zero_due_s = np.array(f_N[:3], float), math.inf
+            residual_N = float(np.linalg.norm(memory.force_zero_N))
+            memory.stats.max_tare_residual_N = max(memory.stats.max_tare_residual_N, residual_N)
         force_N = float(np.linalg.norm(np.subtract(f_N[:3], memory.force_zero_N)))
         if memory.mode not in (Mode.ALIGN, Mode.INSERT) or not force_N > self.config.collision_threshold_N:
             return memory
@@ -193,7 +193,7 @@ class SiaLogic:
         if mode == Mode.ALIGN and reached:
             m = _copy(memory)
             m.tare_requests += 1  # zero the F/T sensor before each insertion, at rest above the board
-            m.force_zero_N, m.force_zero_due_s = np.zeros(3), t + self.config.tare_check_delay_s
+            m.force_zero_due_s = t + self.zero_delay_s
             m.stats.attempts += 1
             return self._enter(m, Mode.INSERT, t, goal=(self.approach_pose(memory.xy_m), "insert"))
         if mode == Mode.INSERT and reached and memory.goal.phase == "insert":
@@ -278,10 +278,14 @@ class SafeInsertionAgent(LeafSystem):
 
     def __init__(self, config: SiaConfig, cell: CellFrame, p_WS_start_m: np.ndarray, force_period_s: float):
         super().__init__()
-        self._logic = SiaLogic(config, cell)
+        self._logic = SiaLogic(config, cell, force_period_s)
         self._decision_period_s = config.decision_period_s
         start_goal = CartesianGoal(p_WS_m=np.asarray(p_WS_start_m, float), phase="align", goal_id=0)
-        initial = Memory(goal=start_goal, stats=EpisodeStats(timeline=[(0.0, Mode.INIT)]))
+        initial = Memory(
+            goal=start_goal,
+            force_zero_due_s=self._logic.zero_delay_s,  # after the sensor's start-up tare
+            stats=EpisodeStats(timeline=[(0.0, Mode.INIT)]),
+        )
         self._memory = self.DeclareAbstractState(AbstractValue.Make(initial))
         self._wrench = self.DeclareVectorInputPort("tared_wrench", 6)
         self._pose = self.DeclareAbstractInputPort("tool_pose", AbstractValue.Make(RigidTransform()))

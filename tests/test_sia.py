@@ -13,10 +13,9 @@ from drake_insert.systems.sia import CellFrame, Memory, Mode, Observation, SiaCo
 CELL = CellFrame(RigidTransform([0.65, 0.2, 0.1]), insertion_depth_m=0.0025, xy_tolerance_m=0.0002)
 
 
-def _obs(memory, state="reached", p=None, proposal=None, force_N=0.0):
+def _obs(memory, state="reached", p=None, proposal=None):
     goal = memory.goal
     return Observation(
-        force_N=force_N,
         p_WS_m=np.array(goal.p_WS_m if p is None else p, float),
         occt=OcctStatus(state, "", goal.goal_id, 1, 0.0),
         proposal=proposal or ProposalMessage(proposal_id=0, failures_seen=0, xy_m=np.zeros(2)),

@@ -82,9 +82,8 @@ class CellFrame:
 
 @dataclass
 class Observation:
-    """One look at the inputs."""
+    """One look at the inputs a decision needs (the force is checked at every sample)."""
 
-    force_N: float
     p_WS_m: np.ndarray
     occt: OcctStatus
     proposal: ProposalMessage
@@ -331,7 +330,6 @@ class SafeInsertionAgent(LeafSystem):
         updated = self._logic.check_force(memory, f_N, t)
         if t >= memory.next_decision_s - 1e-9:
             observation = Observation(
-                force_N=float(np.linalg.norm(f_N)),
                 p_WS_m=self._pose.Eval(context).translation(),
                 occt=self._occt.Eval(context),
                 proposal=self._proposal.Eval(context),

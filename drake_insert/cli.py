@@ -514,24 +514,60 @@ def _cmd_learn(args) -> int:
 
 
 def _cmd_campaign(args) -> int:
-    from drake_insert.experiments.campaign import PlotCampaign, RunCampaign
+    from drake_insert.experiments.campaign import CampaignInterrupted, PlotCampaign, RunCampaign
     from drake_insert.learning.executors import MakeExecutor
 
     _check_output_path(args.json, "--json")
     _check_figure_path(args.figure, "--figure")
     if args.log is not None:
         _check_output_folder(args.log, "--log")
+    episode_log = args.episode_log or (str(Path(args.json).with_suffix(".jsonl")) if args.json else None)
+    if args.resume and episode_log is None:
+        raise ScenarioError("--resume: needs the episode log of the run to continue (--episode-log, or --json)")
+    _check_output_path(episode_log, "--episode-log")
+    if episode_log is not None:
+        exists = Path(episode_log).exists()
+        if args.resume and not exists:
+            raise ScenarioError(f"--resume: '{episode_log}' does not exist; expected the episode log of the run to continue")
+        if exists and not args.resume:
+            raise ScenarioError(
+                f"--episode-log: '{episode_log}' exists (a campaign's episodes); --resume continues it, or remove it"
+            )
     overrides = _part_overrides(args)
     LoadScenario(args.scenario, overrides)  # fail fast on a bad scenario
     executor = MakeExecutor(args.executor, args.workers)
-    summary, rows = RunCampaign(args.scenario, overrides, args.episodes, args.seed or 0, executor, log_dir=args.log)
+    kept = f" in {episode_log} (--resume continues)" if episode_log else ""
+    try:
+        summary, rows = RunCampaign(
+            args.scenario,
+            overrides,
+            args.episodes,
+            args.seed or 0,
+            executor,
+            log_dir=args.log,
+            episode_log=episode_log,
+            resume=args.resume,
+        )
+    except CampaignInterrupted as e:
+        # The finished episodes count: their summary on stdout and in --json, marked partial.
+        from drake_insert.experiments.campaign import Summarize
+
+        args.interrupt_note = f"; {len(e.rows)} of {e.planned} episodes finished, kept{kept}"
+        _write_campaign(args, Summarize(e.rows), e.rows, e.planned)
+        raise
+    _write_campaign(args, summary, rows, args.episodes)
+    if args.figure:
+        PlotCampaign(rows, args.figure)
+    return 0
+
+
+def _write_campaign(args, summary: dict, rows: list, planned: int) -> None:
+    """Prints the summary and writes --json (summary, every finished episode)."""
+    summary = {**summary, "episodes_planned": planned, "complete": len(rows) == planned}
     for key, value in summary.items():
         print(f"{key:<36} {value:.4g}" if isinstance(value, float) else f"{key:<36} {value}")
     if args.json:
         WriteJsonAtomically(args.json, {"summary": summary, "episodes": rows})
-    if args.figure:
-        PlotCampaign(rows, args.figure)
-    return 0
 
 
 def _cmd_log_summary(args) -> int:
@@ -651,6 +687,14 @@ def MakeParser() -> argparse.ArgumentParser:
     campaign.add_argument("--json", metavar="OUT.json", help="write the summary and every episode as JSON")
     campaign.add_argument("--figure", metavar="OUT.png", help="write the force histograms")
     campaign.add_argument("--log", metavar="DIR", help="write each episode's MCAP log into DIR (seed_<seed>.mcap)")
+    campaign.add_argument(
+        "--episode-log",
+        metavar="OUT.jsonl",
+        help="append every finished episode there as it finishes (default with --json: OUT.jsonl beside it)",
+    )
+    campaign.add_argument(
+        "--resume", action="store_true", help="continue the campaign in the episode log: run only the episodes it lacks"
+    )
     campaign.set_defaults(run=_cmd_campaign)
 
     log = sub.add_parser("log", help="read episode logs (MCAP) written with --log")

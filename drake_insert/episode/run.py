@@ -274,6 +274,8 @@ def ReportEpisode(scenario: Scenario, built: InsertionDiagram, context, wall_s: 
         "collisions": stats.collisions,
         "collisions_occurred": force.collisions_occurred,
         "collisions_undetected": force.collisions_undetected,
+        "collisions_unalarmed_within_tolerance": force.collisions_unalarmed_within_tolerance,
+        "unalarmed_stretches": force.unalarmed_stretches,
         "max_contact_force_N": force.max_contact_force_N,
         "max_sensor_force_N": sensor_force_N,
         "time_above_5N_s": force.time_above_5N_s,

@@ -2,9 +2,16 @@
 perception errors, bent pins, Table I parameters drawn from their safe ranges, dynamics
 drawn from the scenario's `randomization` ranges (friction, socket mass, contact stiffness,
 controller gains, board pose) and injected faults, on the process pool; reports the safety
-figures of issues #9 and #20."""
+figures of issues #9 and #20.
+
+Every finished episode is appended to a JSON-lines file at once (`EpisodeLog`), so that
+Ctrl-C or a killed run keeps what finished and `--resume` runs only the rest; the summary is
+computed from the rows at the end (or at the interruption) and written whole."""
 
 import dataclasses
+import hashlib
+import json
+import os
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from drake_insert.common.files import SaveFigureAtomically
+from drake_insert.common.validation import ScenarioError
 from drake_insert.parameters import PARAMETERS, RepairParams
 
 
@@ -139,6 +147,8 @@ class RunCase:
                 collisions_detected=r["collisions"],
                 collisions_occurred=r["collisions_occurred"],
                 collisions_undetected=r["collisions_undetected"],
+                collisions_unalarmed_within_tolerance=r["collisions_unalarmed_within_tolerance"],
+                unalarmed_stretches=r["unalarmed_stretches"],
                 max_contact_force_N=r["max_contact_force_N"],
                 longest_above_5N_s=r["longest_above_5N_s"],
                 sim_time_s=r["sim_time_s"],
@@ -168,25 +178,148 @@ def Summarize(rows: list[dict]) -> dict:
         # it: the alarm count alone would hide one behind a false alarm of a biased sensor.
         "collisions_undetected": int(value("collisions_undetected").sum()) if ran else 0,
         "episodes_with_undetected_collisions": int(sum(r["collisions_undetected"] > 0 for r in ran)),
+        # Missed alarms within metrics.DETECTION_TOLERANCE_N above the threshold (listed per
+        # episode in unalarmed_stretches): what a sensor at the weld cannot resolve.
+        "collisions_unalarmed_within_tolerance": int(sum(r.get("collisions_unalarmed_within_tolerance", 0) for r in ran)),
         "uncaught_exceptions": len(rows) - len(ran),
         "episodes_with_randomized_dynamics": int(sum(bool(r.get("dynamics")) for r in rows)),
         "sim_time_s_total": float(value("sim_time_s").sum()) if ran else 0.0,
     }
 
 
+EPISODE_LOG_FORMAT = "drake-insert campaign episodes 1"
+
+
+def CampaignSeeds(seed: int, episodes: int) -> list[int]:
+    """Episode i's seed, from (seed, i): the first n episodes of a longer campaign with the
+    same seed are those of a campaign of n."""
+    return [int(np.random.SeedSequence([seed, i]).generate_state(1)[0]) for i in range(episodes)]
+
+
+def CampaignHeader(scenario_file: str | Path, overrides, seed: int) -> dict:
+    """What defines a campaign's episodes (the first line of its episode log): the scenario
+    file (with a hash of its text), the overrides and the seed."""
+    text = Path(scenario_file).read_bytes()
+    return {
+        "format": EPISODE_LOG_FORMAT,
+        "scenario": str(scenario_file),
+        "scenario_sha256": hashlib.sha256(text).hexdigest(),
+        "overrides": list(overrides),
+        "seed": int(seed),
+    }
+
+
+class EpisodeLog:
+    """The campaign's episodes as JSON lines: a header line (CampaignHeader), then one line
+    per finished episode ({"index": i, **row}), each flushed and fsynced when it is written."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+
+    def Read(self, header: dict, seeds: list[int]) -> dict[int, dict]:
+        """The finished rows by index; a ScenarioError (file, line, what) for a line that is not
+        JSON, a header that differs from `header` (naming the field), a repeated index, or an
+        index or seed that is not one of `seeds`."""
+        rows: dict[int, dict] = {}
+        with open(self.path, encoding="utf-8") as f:
+            for number, line in enumerate(f, 1):
+                where = f"{self.path}:{number}"
+                try:
+                    value = json.loads(line)
+                except ValueError as e:
+                    raise ScenarioError(f"{where}: not a JSON line ({e}); the episode log is corrupted") from None
+                if not isinstance(value, dict):
+                    raise ScenarioError(f"{where}: expected a JSON object")
+                if number == 1:
+                    for key in header:
+                        if value.get(key) != header[key]:
+                            raise ScenarioError(
+                                f"{where}: {key} is {value.get(key)!r} in the log, {header[key]!r} in this run; "
+                                "--resume continues the same campaign only"
+                            )
+                    continue
+                index = value.get("index")
+                if not isinstance(index, int) or not 0 <= index < len(seeds):
+                    raise ScenarioError(f"{where}: index {index!r}: expected an episode index in [0, {len(seeds)})")
+                if index in rows:
+                    raise ScenarioError(f"{where}: episode {index} is logged twice")
+                if value.get("seed") != seeds[index]:
+                    raise ScenarioError(f"{where}: seed {value.get('seed')!r}: episode {index}'s seed is {seeds[index]}")
+                rows[index] = {k: v for k, v in value.items() if k != "index"}
+        if not rows and self.path.stat().st_size == 0:
+            raise ScenarioError(f"{self.path}:1: empty; expected the campaign's header line")
+        return rows
+
+    def Start(self, header: dict) -> None:
+        """A new log holding only the header (replaces nothing: the CLI refused an existing one)."""
+        self._append(header, mode="w")
+
+    def Append(self, index: int, row: dict) -> None:
+        self._append({"index": index, **row})
+
+    def _append(self, value: dict, mode: str = "a") -> None:
+        with open(self.path, mode, encoding="utf-8") as f:
+            f.write(json.dumps(value, default=_JsonDefault) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def _JsonDefault(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serializable: {type(value).__name__}")
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a campaign: the rows of the episodes that finished (also in the episode
+    log, if there is one)."""
+
+    def __init__(self, rows: list[dict], planned: int):
+        super().__init__(f"{len(rows)} of {planned} episodes finished")
+        self.rows, self.planned = rows, planned
+
+
 def RunCampaign(
-    scenario_file: str, overrides, episodes: int, seed: int, executor, log_dir: str | Path | None = None
+    scenario_file: str,
+    overrides,
+    episodes: int,
+    seed: int,
+    executor,
+    log_dir: str | Path | None = None,
+    episode_log: str | Path | None = None,
+    resume: bool = False,
+    run: Any = None,
 ) -> tuple[dict, list[dict]]:
-    """Runs the episodes (seeds derived from `seed`) on the executor; returns (summary, rows).
-    log_dir: write one MCAP log per episode there (made if missing)."""
-    seeds = [int(np.random.SeedSequence([seed, i]).generate_state(1)[0]) for i in range(episodes)]
+    """Runs the episodes (seeds derived from `seed`) on the executor; returns (summary, rows in
+    episode order). log_dir: write one MCAP log per episode there (made if missing).
+    episode_log: append every finished episode there (EpisodeLog); resume: read it first and
+    run only the episodes it lacks. Ctrl-C raises CampaignInterrupted with the finished rows.
+    run: the per-episode function (default RunCase; a test's stand-in)."""
+    seeds = CampaignSeeds(seed, episodes)
+    log = EpisodeLog(episode_log) if episode_log is not None else None
+    done: dict[int, dict] = {}
+    if log is not None:
+        header = CampaignHeader(scenario_file, overrides, seed)
+        if resume:
+            done = log.Read(header, seeds)
+        else:
+            log.Start(header)
     if log_dir is not None:
         Path(log_dir).mkdir(parents=True, exist_ok=True)
-    run = RunCase(scenario_file, tuple(overrides), str(log_dir) if log_dir is not None else "")
-    rows: list[Any] = [None] * episodes  # every index is filled below
-    with executor:
-        for index, row in executor.map(run, [(s,) for s in seeds]):
-            rows[index] = row
+    if run is None:
+        run = RunCase(scenario_file, tuple(overrides), str(log_dir) if log_dir is not None else "")
+    todo = [i for i in range(episodes) if i not in done]
+    try:
+        with executor:
+            for position, row in executor.map(run, [(seeds[i],) for i in todo]):
+                done[todo[position]] = row
+                if log is not None:
+                    log.Append(todo[position], row)
+    except KeyboardInterrupt:
+        raise CampaignInterrupted([done[i] for i in sorted(done)], episodes) from None
+    rows = [done[i] for i in range(episodes)]
     return Summarize(rows), rows
 
 

@@ -65,3 +65,38 @@ def test_the_fault_draws_do_not_depend_on_the_dynamics():
 def test_ranges_are_checked(override):
     with pytest.raises(ScenarioError, match=r"^randomization\."):
         LoadScenario(FAST_SCENARIO, [override])
+
+
+@pytest.mark.slow
+def test_the_dynamics_campaigns_missed_alarm_is_a_contact_the_sensor_cannot_resolve():
+    """Seed 2594430149 (docs/SAFETY.md): pins sliding into the holes press 2.02 N on the board
+    for one 4 ms step; the F/T sensor at the weld reads the same contact through the grasp and
+    the socket's inertia as 1.98 N, so SIA does not alarm. Within DETECTION_TOLERANCE_N of the
+    threshold it is listed, not counted as an undetected collision."""
+    import dataclasses
+
+    from drake_insert.episode.metrics import DETECTION_TOLERANCE_N, ForceMetricsFromSamples
+    from drake_insert.episode.run import RunEpisode
+    from drake_insert.experiments.campaign import RunCase
+
+    seed = 2594430149
+    row = RunCase(str(FAST_SCENARIO))(seed)  # the campaign's episode, F/T fault included
+    assert row["faults"] == ["ft_sensor"] and row["success"] and row["attempts"] == 1 and row["collisions_detected"] == 0
+    assert (row["collisions_occurred"], row["collisions_undetected"], row["collisions_unalarmed_within_tolerance"]) == (1, 0, 1)
+    (stretch,) = row["unalarmed_stretches"]
+    assert 2.0 < stretch["peak_N"] < 2.0 + DETECTION_TOLERANCE_N and stretch["end_s"] - stretch["start_s"] <= 0.004
+    # The same episode without the F/T fault: an ideal sensor at the weld reads the contact below 2 N.
+    case = DrawCase(seed)
+    dynamics, _ = DrawDynamics(seed, LoadScenario(FAST_SCENARIO))
+    scenario = LoadScenario(FAST_SCENARIO, ["policy.timeout_s=0.5", *dynamics])
+    scenario = dataclasses.replace(
+        scenario, instance=dataclasses.replace(scenario.instance, perception_error_m=case.perception_error_m)
+    )
+    result = RunEpisode(scenario, params=case.params, seed=seed)
+    truth = np.linalg.norm(result.contact_force_W, axis=1)
+    sensor = np.linalg.norm(result.tared_wrench[:, :3], axis=1)
+    peak = int(np.argmax(truth))
+    assert 2.0 < truth[peak] < 2.05 and 1.9 < sensor[peak] < 2.0  # the weld reads 1.98 N
+    assert result.report["collisions"] == 0 and result.report["collisions_undetected"] == 0
+    # Counted with no tolerance (the metric before): one undetected collision.
+    assert ForceMetricsFromSamples(result.times_s, truth, detection_tolerance_N=0.0).collisions_undetected == 1

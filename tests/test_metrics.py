@@ -34,3 +34,20 @@ def test_a_collision_is_detected_only_by_an_alarm_inside_it_or_just_before_it():
     assert (m.collisions_occurred, m.collisions_undetected) == (3, 1)
     # Three alarms, three collisions, yet one collision went unnoticed: counts alone hide it.
     assert ForceMetricsFromSamples(t, f, detected_times_s=[]).collisions_undetected == 3
+
+
+def test_a_missed_alarm_is_an_undetected_collision_only_beyond_what_the_sensor_can_resolve():
+    t = np.arange(0.0, 3.0, 0.002)
+    f = np.zeros_like(t)
+    f[(t >= 0.5) & (t < 0.504)] = 2.02  # one 4 ms step 0.02 N above the threshold, no alarm
+    f[(t >= 1.5) & (t < 1.504)] = 2.15  # one step 0.15 N above it, no alarm: missed
+    f[(t >= 2.5) & (t < 2.504)] = 10.0  # a one-step spike, no alarm: missed
+    m = ForceMetricsFromSamples(t, f, collision_threshold_N=2.0)
+    assert m.collisions_occurred == 3
+    assert (m.collisions_undetected, m.collisions_unalarmed_within_tolerance) == (2, 1)
+    assert [s["peak_N"] for s in m.unalarmed_stretches] == [2.02, 2.15, 10.0]  # every one listed
+    assert m.unalarmed_stretches[0]["start_s"] == pytest.approx(0.5)
+    # The tolerance is the metric's only allowance: without it all three count.
+    assert ForceMetricsFromSamples(t, f, detection_tolerance_N=0.0).collisions_undetected == 3
+    alarmed = ForceMetricsFromSamples(t, f, detected_times_s=[0.5, 1.5, 2.5])
+    assert (alarmed.collisions_undetected, alarmed.collisions_unalarmed_within_tolerance) == (0, 0)

@@ -191,3 +191,47 @@ def test_the_summary_of_a_partial_run_counts_its_rows():
     rows = [Row(1), Row(2, success=False)]
     s = Summarize(rows)
     assert (s["episodes"], s["successes"], s["peak_contact_force_N"]) == (2, 1, 2.5)
+
+
+@pytest.mark.slow
+def test_ctrl_c_with_the_ray_executor_prints_one_line_exits_130_and_keeps_the_finished_episodes(tmp_path):
+    """A terminal's Ctrl-C (SIGINT to the whole process group) during a Ray campaign."""
+    pytest.importorskip("ray")
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out = tmp_path / "c.json"
+    log = out.with_suffix(".jsonl")
+    command = [
+        *(sys.executable, "-m", "drake_insert", "campaign", "--scenario", str(FAST_SCENARIO)),
+        *("--set", "episode.max_sim_time_s=1", "--episodes", "30", "--seed", "3"),
+        *("--executor", "ray", "--workers", "2", "--json", str(out)),
+    ]
+    process = subprocess.Popen(
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        cwd=Path(__file__).resolve().parent.parent,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and process.poll() is None:
+        if log.exists() and log.read_text().count("\n") >= 3:  # the header and two episodes
+            break
+        time.sleep(0.05)
+    assert process.poll() is None, process.communicate()
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    assert stderr.count("\n") == 1 and "Traceback" not in stderr and "episodes finished, kept in" in stderr, stderr
+    kept = log.read_text().splitlines()[1:]
+    assert len(kept) >= 2 and json.loads(out.read_text())["summary"]["episodes"] == len(kept)
+    left = subprocess.run(["pgrep", "-g", str(process.pid)], capture_output=True, text=True).stdout.split()
+    deadline = time.monotonic() + 10
+    while left and time.monotonic() < deadline:
+        time.sleep(0.2)
+        left = subprocess.run(["pgrep", "-g", str(process.pid)], capture_output=True, text=True).stdout.split()
+    assert left == []  # Ray's workers ended too

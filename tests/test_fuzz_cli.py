@@ -229,6 +229,8 @@ def cases(draw):
             ("--executor", st.sampled_from(["serial", "process"])),
             ("--json", _outputs),
             ("--figure", _outputs),
+            ("--episode-log", _outputs),
+            ("--resume", None),
         ],
         "report": [
             ("--out", _outputs),

@@ -173,9 +173,26 @@ def test_a_log_of_another_campaign_or_a_corrupted_one_is_refused_naming_file_and
     log.write_text("\n".join([*lines[:2], lines[2][:40], lines[3]]) + "\n")  # a half-written line
     with pytest.raises(ScenarioError, match=r"c.jsonl:3: not a JSON line"):
         EpisodeLog(log).Read(CampaignHeader(str(FAST_SCENARIO), [], 1), seeds)
+    log.write_bytes(b"\xff\xfe" + log.read_bytes())
+    with pytest.raises(ScenarioError, match=r"c.jsonl: not UTF-8 text"):
+        EpisodeLog(log).Read(CampaignHeader(str(FAST_SCENARIO), [], 1), seeds)
     log.write_text("\n".join([*lines, lines[2]]) + "\n")
     with pytest.raises(ScenarioError, match=r"c.jsonl:5: episode 1 is logged twice"):
         EpisodeLog(log).Read(CampaignHeader(str(FAST_SCENARIO), [], 1), seeds)
+
+
+def test_a_last_line_cut_short_is_said_and_that_episode_runs_again(tmp_path, capsys):
+    log = tmp_path / "c.jsonl"
+    RunCampaign(str(FAST_SCENARIO), [], 3, 1, SerialExecutor(), episode_log=log, run=InterruptedAt(None, []))
+    text = log.read_text()
+    log.write_text(text[: text.rindex("\n", 0, len(text) - 1) + 30])  # the last episode half-written
+    calls: list = []
+    _, rows = RunCampaign(
+        str(FAST_SCENARIO), [], 3, 1, SerialExecutor(), episode_log=log, resume=True, run=InterruptedAt(None, calls)
+    )
+    assert "line 4 was cut short by a stopped run; that episode runs again" in capsys.readouterr().err
+    assert calls == CampaignSeeds(1, 3)[2:] and len(rows) == 3
+    assert [json.loads(line)["index"] for line in log.read_text().splitlines()[1:]] == [0, 1, 2]  # whole lines only
 
 
 def test_the_cli_refuses_resume_without_a_log_before_any_work(tmp_path, capsys):

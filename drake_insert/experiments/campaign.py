@@ -12,6 +12,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import sys
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -217,36 +218,52 @@ class EpisodeLog:
         self.path = Path(path)
 
     def Read(self, header: dict, seeds: list[int]) -> dict[int, dict]:
-        """The finished rows by index; a ScenarioError (file, line, what) for a line that is not
-        JSON, a header that differs from `header` (naming the field), a repeated index, or an
-        index or seed that is not one of `seeds`."""
+        """The finished rows by index; a last line cut short (a run stopped while writing it) is
+        said on stderr and dropped from the file. A ScenarioError (file, line, what) for a line
+        that is not JSON, a header that differs from `header` (naming the field), a repeated
+        index, or an index or seed that is not one of `seeds`."""
         rows: dict[int, dict] = {}
-        with open(self.path, encoding="utf-8") as f:
-            for number, line in enumerate(f, 1):
-                where = f"{self.path}:{number}"
-                try:
-                    value = json.loads(line)
-                except ValueError as e:
-                    raise ScenarioError(f"{where}: not a JSON line ({e}); the episode log is corrupted") from None
-                if not isinstance(value, dict):
-                    raise ScenarioError(f"{where}: expected a JSON object")
-                if number == 1:
-                    for key in header:
-                        if value.get(key) != header[key]:
-                            raise ScenarioError(
-                                f"{where}: {key} is {value.get(key)!r} in the log, {header[key]!r} in this run; "
-                                "--resume continues the same campaign only"
-                            )
-                    continue
-                index = value.get("index")
-                if not isinstance(index, int) or not 0 <= index < len(seeds):
-                    raise ScenarioError(f"{where}: index {index!r}: expected an episode index in [0, {len(seeds)})")
-                if index in rows:
-                    raise ScenarioError(f"{where}: episode {index} is logged twice")
-                if value.get("seed") != seeds[index]:
-                    raise ScenarioError(f"{where}: seed {value.get('seed')!r}: episode {index}'s seed is {seeds[index]}")
-                rows[index] = {k: v for k, v in value.items() if k != "index"}
-        if not rows and self.path.stat().st_size == 0:
+        try:
+            with open(self.path, encoding="utf-8") as f:
+                lines = f.readlines()
+        except UnicodeDecodeError as e:
+            raise ScenarioError(f"{self.path}: not UTF-8 text (byte {e.start}); expected a campaign's episode log") from None
+        if lines and not lines[-1].endswith("\n"):
+            # The line a stopped run was writing: that episode runs again (the file is cut
+            # back to the last whole line before anything is appended).
+            dropped = lines.pop()
+            print(
+                f"campaign: '{self.path}' line {len(lines) + 1} was cut short by a stopped run; "
+                f"that episode runs again: {dropped[:60]!r}",
+                file=sys.stderr,
+            )
+            with open(self.path, "r+b") as f:
+                f.truncate(sum(len(line.encode("utf-8")) for line in lines))
+        for number, line in enumerate(lines, 1):
+            where = f"{self.path}:{number}"
+            try:
+                value = json.loads(line)
+            except ValueError as e:
+                raise ScenarioError(f"{where}: not a JSON line ({e}); the episode log is corrupted") from None
+            if not isinstance(value, dict):
+                raise ScenarioError(f"{where}: expected a JSON object")
+            if number == 1:
+                for key in header:
+                    if value.get(key) != header[key]:
+                        raise ScenarioError(
+                            f"{where}: {key} is {value.get(key)!r} in the log, {header[key]!r} in this run; "
+                            "--resume continues the same campaign only"
+                        )
+                continue
+            index = value.get("index")
+            if not isinstance(index, int) or not 0 <= index < len(seeds):
+                raise ScenarioError(f"{where}: index {index!r}: expected an episode index in [0, {len(seeds)})")
+            if index in rows:
+                raise ScenarioError(f"{where}: episode {index} is logged twice")
+            if value.get("seed") != seeds[index]:
+                raise ScenarioError(f"{where}: seed {value.get('seed')!r}: episode {index}'s seed is {seeds[index]}")
+            rows[index] = {k: v for k, v in value.items() if k != "index"}
+        if not lines:
             raise ScenarioError(f"{self.path}:1: empty; expected the campaign's header line")
         return rows
 

@@ -554,6 +554,8 @@ def _cmd_campaign(args) -> int:
 
         args.interrupt_note = f"; {len(e.rows)} of {e.planned} episodes finished, kept{kept}"
         _write_campaign(args, Summarize(e.rows), e.rows, e.planned)
+        if args.figure and e.rows:
+            PlotCampaign(e.rows, args.figure)
         raise
     _write_campaign(args, summary, rows, args.episodes)
     if args.figure:

@@ -145,12 +145,13 @@ def test_the_cli_interrupted_prints_one_line_exits_130_and_writes_the_partial_su
     monkeypatch.setattr(campaign, "RunCase", lambda *a, **k: InterruptedAt(3, calls))
     out = tmp_path / "c.json"
     argv = ["campaign", "--scenario", str(FAST_SCENARIO), "--episodes", "5", "--seed", "2", "--executor", "serial"]
-    assert main([*argv, "--json", str(out)]) == 130
+    assert main([*argv, "--json", str(out), "--figure", str(tmp_path / "c.png")]) == 130
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert f"interrupted; 2 of 5 episodes finished, kept in {tmp_path / 'c.jsonl'} (--resume continues)" in err
     data = json.loads(out.read_text())
     assert data["summary"]["complete"] is False and data["summary"]["episodes"] == 2 and len(data["episodes"]) == 2
+    assert (tmp_path / "c.png").stat().st_size > 10_000  # the figure of the finished episodes
     # Run again without --resume: the log is not replaced.
     assert main([*argv, "--json", str(out)]) == 2
     assert "--resume continues it, or remove it" in capsys.readouterr().err

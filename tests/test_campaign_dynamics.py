@@ -88,7 +88,7 @@ def test_the_dynamics_campaigns_missed_alarm_is_a_contact_the_sensor_cannot_reso
     # The same episode without the F/T fault: an ideal sensor at the weld reads the contact below 2 N.
     case = DrawCase(seed)
     dynamics, _ = DrawDynamics(seed, LoadScenario(FAST_SCENARIO))
-    scenario = LoadScenario(FAST_SCENARIO, ["policy.timeout_s=0.5", *dynamics])
+    scenario = LoadScenario(FAST_SCENARIO, dynamics)
     scenario = dataclasses.replace(
         scenario, instance=dataclasses.replace(scenario.instance, perception_error_m=case.perception_error_m)
     )

@@ -30,7 +30,7 @@ def Gap(seed: int, max_sim_time_s: float) -> dict:
     """One episode's largest |F_true| - |F_sensor| (N) where 1 N <= |F_true| <= 3 N, aligning or inserting."""
     case = DrawCase(seed)
     dynamics, _ = DrawDynamics(seed, LoadScenario(FAST_SCENARIO))
-    scenario = LoadScenario(FAST_SCENARIO, ["policy.timeout_s=0.5", f"episode.max_sim_time_s={max_sim_time_s}", *dynamics])
+    scenario = LoadScenario(FAST_SCENARIO, [f"episode.max_sim_time_s={max_sim_time_s}", *dynamics])
     scenario = dataclasses.replace(
         scenario, instance=dataclasses.replace(scenario.instance, perception_error_m=case.perception_error_m)
     )
@@ -45,7 +45,11 @@ def Gap(seed: int, max_sim_time_s: float) -> dict:
         "max_truth_minus_sensor_N": float(gap.max()) if near.any() else None,
         "max_abs_gap_N": float(np.abs(gap).max()) if near.any() else None,
         "collisions_occurred": result.report["collisions_occurred"],
-        "unalarmed_stretches": result.report["unalarmed_stretches"],
+        # SIA's missed alarms, each with the largest sensor reading while it lasted.
+        "unalarmed_stretches": [
+            {**s, "sensor_peak_N": float(sensor[(result.times_s >= s["start_s"]) & (result.times_s <= s["end_s"])].max())}
+            for s in result.report["unalarmed_stretches"]
+        ],
     }
 
 

@@ -131,7 +131,11 @@ class RunCase:
 
             base = LoadScenario(self.scenario_file, list(self.overrides))
             dynamics, row["dynamics"] = DrawDynamics(seed, base)
-            scenario = LoadScenario(self.scenario_file, [*self.overrides, "policy.timeout_s=0.5", *dynamics, *case.overrides])
+            # The injected policy timeout sleeps 1.5 x policy.timeout_s: 0.5 s keeps it short.
+            # Other episodes keep the scenario's deadline: it is wall-clock, and on a loaded
+            # machine a PIM proposal can take over 0.5 s (a fault the load made, not the draw).
+            deadline = ["policy.timeout_s=0.5"] if "policy" in case.faults else []
+            scenario = LoadScenario(self.scenario_file, [*self.overrides, *deadline, *dynamics, *case.overrides])
             scenario = dataclasses.replace(
                 scenario, instance=dataclasses.replace(scenario.instance, perception_error_m=case.perception_error_m)
             )

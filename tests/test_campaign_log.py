@@ -115,6 +115,7 @@ def _sigint_after_rows(log, rows: int, timeout_s: float = 120.0) -> threading.Th
     return thread
 
 
+@pytest.mark.slow  # starting a spawn pool takes ~10 s (no physics: stand-in episodes)
 def test_sigint_during_a_process_pool_run_stops_the_workers_and_keeps_the_finished_episodes(tmp_path):
     if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         pytest.skip("SIGINT is not Python's KeyboardInterrupt in this process")

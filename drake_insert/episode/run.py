@@ -121,6 +121,7 @@ def BuildInsertionDiagram(
     builder.Connect(station.GetOutputPort("tool_pose"), sia.GetInputPort("tool_pose"))
     builder.Connect(sia.GetOutputPort("tare_request"), station.GetInputPort("tare_request"))
     builder.Connect(sia.GetOutputPort("failed_attempt"), policy_system.GetInputPort("failed_attempt"))
+    builder.Connect(sia.GetOutputPort("inserted"), policy_system.GetInputPort("inserted"))
     builder.Connect(policy_system.GetOutputPort("proposal"), sia.GetInputPort("proposal"))
     if station.HasOutputPort("fault"):
         builder.Connect(station.GetOutputPort("fault"), sia.GetInputPort("fault"))
@@ -155,6 +156,9 @@ class EpisodeResult:
     timeline: list  # [(t, Mode)]
     poses: CellPoses
     instance: ComponentInstance
+    # The policy after the episode: told of the insertion if there was one (PIM's online
+    # prior update); RunEpisode(..., policy=result.policy) carries it to the next task.
+    policy: AdaptationPolicy | None = None
 
 
 def RunEpisode(
@@ -225,8 +229,10 @@ def MakeRecorder(
 def EpisodeEnded(built: InsertionDiagram, root_context):
     """A function of no arguments that returns SIA's outcome once the episode is over (SIA
     ended it and OCCT no longer tracks: a failure lifts first; or SIA ended it and the
-    station latched a fault: the robot was stopped and moves no more), else ""."""
+    station latched a fault: the robot was stopped and moves no more; and the policy has
+    been told of an insertion, within one policy period), else ""."""
     sia_context = built.sia.GetMyContextFromRoot(root_context)
+    policy_context = built.policy.GetMyContextFromRoot(root_context)
     occt_context = built.occt.GetMyContextFromRoot(root_context)
     station_context = built.station.GetMyContextFromRoot(root_context)
     episode, status = built.sia.GetOutputPort("episode"), built.occt.GetOutputPort("status")
@@ -234,7 +240,7 @@ def EpisodeEnded(built: InsertionDiagram, root_context):
 
     def ended() -> str:
         stats = episode.Eval(sia_context)
-        if stats.outcome == Outcome.RUNNING:
+        if stats.outcome == Outcome.RUNNING or built.policy.success_pending(policy_context):
             return ""
         if status.Eval(occt_context).state != TrackingState.TRACKING or (fault is not None and fault.Eval(station_context)):
             return stats.outcome
@@ -293,8 +299,18 @@ def ReportEpisode(scenario: Scenario, built: InsertionDiagram, context, wall_s: 
         "collision_times_s": stats.collision_times_s,
         "instance": built.instance.to_dict(),
     }
+    policy = built.policy.policy(built.policy.GetMyContextFromRoot(context))
     return EpisodeResult(
-        report, times, forces, logs["tared_wrench"].data().T, p_WS, mode, list(stats.timeline), built.poses, built.instance
+        report,
+        times,
+        forces,
+        logs["tared_wrench"].data().T,
+        p_WS,
+        mode,
+        list(stats.timeline),
+        built.poses,
+        built.instance,
+        policy,
     )
 
 

@@ -5,9 +5,16 @@ failed offset); the policy system conditions its policy on it and publishes the 
 `proposal`. Any object with reset/propose/report_failure (pim.AdaptationPolicy) plugs in:
 PIM, its baselines, or a scripted sequence. A policy that raises or takes longer than its
 time limit yields a proposal carrying a fault, which SIA turns into a safe stop.
+
+SIA also reports the inserted pose on its `inserted` output; the policy system hands it to
+the policy's `report_success` (PIM's online prior update, `pim.prior_update: online`).
+The policy lives in the Context's state, which is one episode's; what it learns across
+tasks leaves the diagram as `AdaptationPolicySystem.policy(context)` (the episode's
+`EpisodeResult.policy`), which the next episode's diagram is built with.
 """
 
 import copy
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -55,6 +62,14 @@ class FailedAttempt:
         if self.wrench_samples <= 0:
             return None
         return AveragedWrench(np.asarray(self.wrench_G, float).copy(), int(self.wrench_samples), float(self.wrench_duration_s))
+
+
+@dataclass
+class InsertedAttempt:
+    """SIA → policy: whether the episode's part is inserted, and at which offset."""
+
+    inserted: bool = False
+    xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
 @dataclass
@@ -134,20 +149,22 @@ class _PolicyState:
 
     policy: AdaptationPolicy
     message: ProposalMessage
+    success_reported: bool = False  # the policy has been told of this episode's insertion
 
     def __deepcopy__(self, memo: dict[int, Any]) -> "_PolicyState":
         return self
 
 
 class AdaptationPolicySystem(LeafSystem):
-    """Wraps an AdaptationPolicy: input `failed_attempt`, outputs `proposal` and `belief`
-    (from state)."""
+    """Wraps an AdaptationPolicy: inputs `failed_attempt` and `inserted` (optional: left
+    unconnected, no success is reported), outputs `proposal` and `belief` (from state)."""
 
     def __init__(self, policy: AdaptationPolicy, seed: int, period_s: float = 0.005, timeout_s: float = 5.0):
         super().__init__()
         self._seed = seed
         self._timeout_s = timeout_s
         self.DeclareAbstractInputPort("failed_attempt", AbstractValue.Make(FailedAttempt()))
+        self._inserted = self.DeclareAbstractInputPort("inserted", AbstractValue.Make(InsertedAttempt()))
         self._state = self.DeclareAbstractState(AbstractValue.Make(_PolicyState(policy, ProposalMessage())))
         self.DeclareAbstractOutputPort(
             "proposal",
@@ -176,8 +193,25 @@ class AdaptationPolicySystem(LeafSystem):
         message = self._call(reset_and_propose, 0, 0)
         state.get_mutable_abstract_state(self._state).set_value(_PolicyState(policy, message))
 
+    def policy(self, context: Any) -> AdaptationPolicy:
+        """The policy as of this context (after the episode: with what it learned, e.g. PIM's
+        online Σ); pass it to the next episode's diagram to carry that over. Not to be
+        mutated while the context is in use."""
+        state: _PolicyState = context.get_abstract_state(self._state).get_value()
+        return state.policy
+
+    def success_pending(self, context: Any) -> bool:
+        """Whether SIA reports an insertion that the policy has not been told of yet."""
+        state: _PolicyState = context.get_abstract_state(self._state).get_value()
+        if state.success_reported or not self._inserted.HasValue(context):
+            return False
+        return bool(self._inserted.Eval(context).inserted)
+
     def _update(self, context: Any, state: Any) -> None:
         current: _PolicyState = context.get_abstract_state(self._state).get_value()
+        if self.success_pending(context):
+            self._report_success(current, np.asarray(self._inserted.Eval(context).xy_m, float), state)
+            return
         report: FailedAttempt = self.get_input_port(0).Eval(context)
         if report.failures <= current.message.failures_seen or current.message.fault or not report.complete:
             return
@@ -195,6 +229,19 @@ class AdaptationPolicySystem(LeafSystem):
             report.failures,
         )
         state.get_mutable_abstract_state(self._state).set_value(_PolicyState(policy, message))
+
+    def _report_success(self, current: _PolicyState, xy_m: np.ndarray, state: Any) -> None:
+        """Tells a copy of the policy (if it listens: report_success) where the part went in.
+        SIA has ended the episode, so a policy that raises only leaves a fault in the message."""
+        policy, message = copy.deepcopy(current.policy), current.message
+        report_success = getattr(policy, "report_success", None)
+        if report_success is not None:
+            try:
+                report_success(xy_m.copy())
+            except Exception as e:
+                policy = current.policy
+                message = dataclasses.replace(message, fault=f"policy raised {type(e).__name__} on success: {e}")
+        state.get_mutable_abstract_state(self._state).set_value(_PolicyState(policy, message, success_reported=True))
 
     def _call(self, propose: Callable[[], Proposal], proposal_id: int, failures_seen: int) -> ProposalMessage:
         start = time.perf_counter()

@@ -22,7 +22,7 @@ from pydrake.systems.framework import LeafSystem
 from drake_insert.common.validation import Check, CheckFinite
 from drake_insert.systems.occt.config import Phase
 from drake_insert.systems.occt.messages import CartesianGoal, OcctStatus, TrackingState
-from drake_insert.systems.policy import FailedAttempt, ProposalMessage
+from drake_insert.systems.policy import FailedAttempt, InsertedAttempt, ProposalMessage
 
 
 class Outcome(enum.StrEnum):
@@ -337,6 +337,13 @@ class SiaLogic:
         return m
 
 
+def _Inserted(memory: Memory) -> InsertedAttempt:
+    """The `inserted` message: the attempted offset once SIA has ended the episode with success."""
+    if memory.stats.outcome != Outcome.SUCCESS:
+        return InsertedAttempt()
+    return InsertedAttempt(True, np.asarray(memory.xy_m, float).copy())
+
+
 def _copy(memory: Memory) -> Memory:
     """A new Memory whose lists can be appended to without touching the old one."""
     stats = dataclasses.replace(
@@ -362,6 +369,7 @@ class SafeInsertionAgent(LeafSystem):
              (OcctStatus), proposal (ProposalMessage), fault (optional str: a station
              fault, non-empty → FAILED "fault: <text>").
     Outputs: goal (CartesianGoal, for OCCT), failed_attempt (FailedAttempt, for the policy),
+             inserted (InsertedAttempt: the offset that went in, once the episode succeeded),
              tare_request (1-vector counter, for the F/T sensor), mode (1-vector, Mode),
              episode (EpisodeStats)."""
 
@@ -396,6 +404,12 @@ class SafeInsertionAgent(LeafSystem):
             "failed_attempt",
             lambda: AbstractValue.Make(FailedAttempt()),
             lambda c, o: o.set_value(memory(c).failed),
+            prerequisites_of_calc=ticket,
+        )
+        self.DeclareAbstractOutputPort(
+            "inserted",
+            lambda: AbstractValue.Make(InsertedAttempt()),
+            lambda c, o: o.set_value(_Inserted(memory(c))),
             prerequisites_of_calc=ticket,
         )
         self.DeclareVectorOutputPort(

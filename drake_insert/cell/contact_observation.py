@@ -12,18 +12,22 @@ R_GS = RotX(pi) and p_GS = (0, 0, L): L is the sensor-to-pin-tip lever arm, the 
 depth plus the socket's pin length and body height.
 
 A pin k lands at xy + p_k + d_k in the perceived board frame and its hole is at
-p_k + e, so its tip is on the board iff |xy + d_k - e| > delta (components.feasible_offsets);
-in S it presses at p_k + d_k whatever xy is. With the force shared by the touching pins
-the CoP is their force-weighted mean; the sensor's noise, divided by F_z and grown by the
+p_k + e, so its tip is on the board iff |xy + d_k - e| > delta_k (components.feasible_offsets;
+delta_k per pin for parts with mixed drills); in S it presses at p_k + d_k whatever xy is.
+Of the tips on the board the lowest ones take the load (FirstContacts: a locating peg
+shorter than the pins touches only when every pin is in its hole). With the force shared
+by them the CoP is their force-weighted mean; the sensor's noise, divided by F_z and grown by the
 lever arm for the lateral forces, and a model error calibrated against the physics cell
 (tools/calibrate_contact_cop.py, docs/PIM.md) make its spread.
 """
 
 import math
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
+from drake_insert.cell.components import ComponentSpec
 from drake_insert.common.validation import Check
 
 # Distance from the sensor frame G to the grasp frame along the tool axis (the `grasp`
@@ -114,6 +118,32 @@ class ContactObservation:
 def lever_arm_m(pin_length_m: float, body_height_m: float) -> float:
     """L: sensor frame to the pin-tip plane along the tool axis (m)."""
     return GRASP_DEPTH_M + pin_length_m + body_height_m
+
+
+def ComponentLeverArm_m(component: ComponentSpec) -> float:
+    """L of a component: to the tip plane of its longest pins (S), under the body."""
+    return lever_arm_m(component.max_pin_length_m, component.body_size_m[2])
+
+
+def TipHeights_m(component: ComponentSpec) -> np.ndarray:
+    """(num_pins,) how far each pin's (or peg's) tip sits above S's tip plane: L_max - L_k."""
+    return cast(np.ndarray, component.max_pin_length_m - component.pin_lengths_m())
+
+
+# Tips within this height of the lowest touching one bear the load together (m).
+_SAME_HEIGHT_M = 1e-6
+
+
+def FirstContacts(touching: np.ndarray, tip_height_m: np.ndarray | None) -> np.ndarray:
+    """(..., K) the touching tips that bear the load: those at the lowest height among the
+    touching ones (tip_height_m (K,), None: all at one height). The descent stops at the
+    first contact, so a higher tip (a shorter peg) is pressed only when no lower tip is."""
+    if tip_height_m is None or not np.any(tip_height_m):
+        return touching
+    h = np.where(touching, np.asarray(tip_height_m, float), np.inf)
+    lowest = np.min(h, axis=-1, keepdims=True)
+    first: np.ndarray = touching & (h <= lowest + _SAME_HEIGHT_M)
+    return first
 
 
 def R_GS() -> np.ndarray:
@@ -272,14 +302,17 @@ def SimulateWrench(
     delta_m: float | np.ndarray,
     lever_arm: float,
     rng: np.random.Generator,
+    tip_height_m: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """The geometric task simulator's averaged tared wrench (6,) in G for an attempt at xy:
-    contact_force_N shared equally by the pins whose tips land on the board, at their tips
-    p_k + d_k, no lateral force, plus the sensor's noise averaged over window_s x
-    sensor_rate_hz readings. None when no pin touches (the attempt inserts)."""
+    contact_force_N shared by the first tips that land on the board (FirstContacts, the
+    model's load weights), at their tips p_k + d_k, no lateral force, plus the sensor's
+    noise averaged over window_s x sensor_rate_hz readings. None when no pin touches (the
+    attempt inserts)."""
     touching = TouchingPins(pin_offsets_m - board_error_m, np.asarray(xy_m, float), delta_m)
     if not touching.any():
         return None
+    touching = FirstContacts(touching, tip_height_m)
     tips = nominal_pin_xy_m + pin_offsets_m
     points = tips[touching]
     forces = np.zeros((len(points), 3))

@@ -16,10 +16,11 @@ from drake_insert.cell.components import (
 )
 from drake_insert.cell.contact_observation import (
     AveragedWrench,
+    ComponentLeverArm_m,
     ContactModelConfig,
     SimulateWrench,
+    TipHeights_m,
     WindowReadings,
-    lever_arm_m,
 )
 from drake_insert.scenario import Scenario
 from drake_insert.systems.pim.api import AdaptationPolicy
@@ -68,16 +69,25 @@ class TaskWrenchModel:
     nominal_pin_xy_m: np.ndarray
     lever_arm_m: float
     delta_m: float | np.ndarray  # one tolerance or (num_pins,) per pin
+    tip_height_m: np.ndarray | None = None  # (num_pins,) L_max - L_k (pegs shorter than pins)
 
     @classmethod
     def FromComponent(
         cls, config: ContactModelConfig, component: ComponentSpec, delta_m: float | np.ndarray
     ) -> "TaskWrenchModel":
-        return cls(config, component.nominal_pin_xy_m(), lever_arm_m(component.pin_length_m, component.body_size_m[2]), delta_m)
+        return cls(config, component.nominal_pin_xy_m(), ComponentLeverArm_m(component), delta_m, TipHeights_m(component))
 
     def wrench(self, task: "Task", xy_m: np.ndarray, rng: np.random.Generator) -> AveragedWrench | None:
         w = SimulateWrench(
-            self.config, self.nominal_pin_xy_m, task.pin_offsets_m, task.board_error_m, xy_m, self.delta_m, self.lever_arm_m, rng
+            self.config,
+            self.nominal_pin_xy_m,
+            task.pin_offsets_m,
+            task.board_error_m,
+            xy_m,
+            self.delta_m,
+            self.lever_arm_m,
+            rng,
+            self.tip_height_m,
         )
         return None if w is None else AveragedWrench(w, WindowReadings(self.config), self.config.window_s)
 

@@ -22,16 +22,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_insert.cell.components import BoardSpec, ComponentSpec, DefectModel
+from drake_insert.cell.components import BoardSpec, ComponentSpec, DefectModel, UniformTolerance
 from drake_insert.cell.contact_observation import (
     AcceptObservation,
     AveragedWrench,
+    ComponentLeverArm_m,
     ContactModelConfig,
     ContactObservation,
     CopLogDensity,
     CopNoiseStd_m,
+    FirstContacts,
     PredictedCop,
-    lever_arm_m,
+    TipHeights_m,
 )
 from drake_insert.systems.pim.api import Proposal
 from drake_insert.systems.pim.config import PimConfig
@@ -39,11 +41,16 @@ from drake_insert.systems.pim.posterior import TolerancePosterior
 from drake_insert.systems.pim.search import PimPolicy
 
 
-def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float) -> np.ndarray:
+def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np.ndarray:
     """(N,) whether some pose fits every pin of each sample (N, K, 2) of pin offsets d:
-    the discs of radius delta about the points d_k (straight pins all at 0) intersect. A
-    non-empty intersection of discs contains a disc centre or a pairwise intersection point
-    of two circles, so those candidates are tested against every disc (vectorized)."""
+    the discs of radius delta (or delta_k, (K,)) about the points d_k (straight pins all at
+    0) intersect. A non-empty intersection of discs contains a disc centre or a pairwise
+    intersection point of two circles, so those candidates are tested against every disc
+    (vectorized)."""
+    uniform = UniformTolerance(delta_m)
+    if uniform is None:
+        return _InsertableMaskPerPin(np.asarray(pin_offsets_m, float), np.asarray(delta_m, float))
+    delta_m = uniform
     d = np.asarray(pin_offsets_m, float)
     n, k = d.shape[:2]
     out = np.ones(n, dtype=bool)
@@ -87,6 +94,57 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float) -> np.ndarray:
     return out
 
 
+def _InsertableMaskPerPin(d: np.ndarray, delta_m: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """InsertableMask with per-pin tolerances delta_k (K,) (components.discs_intersect,
+    vectorized): the discs are the bent pins' with their own delta_k and one at 0 with the
+    smallest delta_k of the straight pins (the others contain it); candidates are their
+    centres and the pairwise crossings of their circles. Samples are taken in groups of
+    the same number of bent pins, so the arrays are as small as each group allows."""
+    n = len(d)
+    out = np.ones(n, dtype=bool)
+    bent = np.any(d != 0.0, axis=-1)
+    num_bent = bent.sum(axis=1)
+    for nb in np.unique(num_bent):
+        index = np.flatnonzero(num_bent == nb)
+        if nb == 0:
+            continue  # every pin straight: x = 0 fits
+        for start in range(0, len(index), chunk):
+            rows = index[start : start + chunk]
+            out[rows] = _DiscsShareAPoint(d[rows], bent[rows], delta_m, int(nb))
+    return out
+
+
+def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, delta_m: np.ndarray, nb: int) -> np.ndarray:
+    """(n,) for samples with nb bent pins each: whether the bent pins' discs and the disc at
+    0 of the tightest straight pin have a common point."""
+    n = len(d)
+    order = np.argsort(~bent, axis=1, kind="stable")[:, :nb]  # the bent pins
+    rows = np.arange(n)[:, None]
+    straight_min = np.min(np.where(bent, np.inf, delta_m), axis=1)  # inf: no straight pin
+    pts = np.concatenate([d[rows, order], np.zeros((n, 1, 2))], axis=1)  # (n, nb + 1, 2)
+    r = np.concatenate([np.broadcast_to(delta_m, bent.shape)[rows, order], straight_min[:, None]], axis=1)
+    i, j = np.triu_indices(nb + 1, 1)
+    a, b, ra, rb = pts[:, i], pts[:, j], r[:, i], r[:, j]
+    ab = b - a
+    dist2 = np.sum(ab * ab, axis=-1)
+    dist = np.sqrt(dist2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        along = (ra * ra - rb * rb + dist2) / (2.0 * dist)
+        h2 = ra * ra - along * along
+        valid = np.isfinite(ra) & np.isfinite(rb) & (dist > 0) & (h2 >= 0)
+        unit = ab / np.where(dist > 0, dist, 1.0)[..., None]
+        h = np.sqrt(np.where(valid, h2, 0.0))
+        base = a + unit * np.where(valid, along, 0.0)[..., None]
+    normal = np.stack([-unit[..., 1], unit[..., 0]], axis=-1) * h[..., None]
+    cands = np.concatenate([pts, base + normal, base - normal], axis=1)  # (n, nb + 1 + 2P, 2)
+    cvalid = np.concatenate([np.isfinite(r), valid, valid], axis=1)
+    tol = r * r * (1.0 + 1e-9) + 1e-24  # inf for a missing straight disc: always inside
+    gap2 = np.sum((cands[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1)
+    inside = np.all(gap2 <= tol[:, None, :], axis=2) & cvalid
+    shared: np.ndarray = inside.any(axis=1)
+    return shared
+
+
 def _TriangleEnclosingRadius(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
     """(N,) radius of the smallest circle enclosing the triangles (p, q, r), each (N, 2)."""
     a2, b2, c2 = (np.sum((q - r) ** 2, -1), np.sum((r - p) ** 2, -1), np.sum((p - q) ** 2, -1))
@@ -120,6 +178,7 @@ class ContactPosterior(TolerancePosterior):
     contact: ContactModelConfig = field(default_factory=ContactModelConfig)
     nominal_pin_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     lever_arm: float = 0.107
+    tip_height_m: np.ndarray | None = None  # (K,) L_max - L_k: which touching tips bear the load
     uninsertable_fraction: float = 0.2  # f: the tilted prior's non-insertable mass
     # Non-insertable pin offsets (M, K, 2) from the prior draws that estimated pi_N; each
     # reset draws its non-insertable samples from them, every one with its pins permuted
@@ -157,11 +216,14 @@ class ContactPosterior(TolerancePosterior):
             move_step_m=base.move_step_m,
             contact=contact,
             nominal_pin_xy_m=component.nominal_pin_xy_m(),
-            lever_arm=lever_arm_m(component.pin_length_m, component.body_size_m[2]),
+            lever_arm=ComponentLeverArm_m(component),
+            tip_height_m=TipHeights_m(component),
         )
         # The class prior, once per policy from a fixed stream (deterministic).
         d = defects.sample_pin_offsets_m(component.num_pins, np.random.default_rng(12345), size=prior_draws)
-        ins = InsertableMask(d, float(np.min(base.model.delta_m)))
+        if base.model.bendable is not None:  # pegs are never bent
+            d = d * base.model.bendable[:, None]
+        ins = InsertableMask(d, base.model.delta_m)
         p_un = 1.0 - float(np.mean(ins))
         post.uninsertable_bank_m = d[~ins]
         post.log_prior_uninsertable = math.log(p_un) if p_un > 0 else -math.inf
@@ -176,10 +238,18 @@ class ContactPosterior(TolerancePosterior):
         return float(np.prod(span))
 
     @property
-    def _delta_m(self) -> float:
-        """The tolerance of the insertability test (contact PIM runs on parts whose pins
-        share one, systems/pim/factory.py)."""
-        return float(np.min(self.model.delta_m))
+    def _delta_m(self) -> float | np.ndarray:
+        """The tolerance of the insertability test: one, or (K,) per pin."""
+        return self.model.delta_m
+
+    def _exchange_groups(self) -> list[np.ndarray]:
+        """The pins that the prior and insertability treat alike (bendable, one delta_k):
+        a sample's pins may be permuted within each group."""
+        k = self.model.num_pins
+        delta = np.broadcast_to(np.asarray(self.model.delta_m, float), (k,))
+        bendable = np.ones(k, bool) if self.model.bendable is None else np.asarray(self.model.bendable, bool)
+        keys = sorted({(bool(b), float(x)) for b, x in zip(bendable, delta)})
+        return [np.flatnonzero((bendable == b) & (delta == x)) for b, x in keys]
 
     def _log_tilt(self, insertable: np.ndarray) -> np.ndarray:
         """log q_c / pi_c per sample: the tilted prior's density over the prior's."""
@@ -222,8 +292,10 @@ class ContactPosterior(TolerancePosterior):
         bank = self.uninsertable_bank_m
         if len(bank) == 0 or n <= 0:
             return np.zeros((0, 2)), np.zeros((0, self.model.num_pins, 2))
-        d = bank[rng.integers(len(bank), size=n)]
-        d = d[np.arange(n)[:, None], np.argsort(rng.random(d.shape[:2]), axis=1)]
+        d = bank[rng.integers(len(bank), size=n)].copy()
+        for group in self._exchange_groups():
+            shuffled = group[np.argsort(rng.random((n, len(group))), axis=1)]
+            d[:, group] = d[np.arange(n)[:, None], shuffled]
         angle = rng.uniform(0.0, 2.0 * np.pi, n)
         c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
         d = np.stack([c * d[..., 0] - s * d[..., 1], s * d[..., 0] + c * d[..., 1]], axis=-1)
@@ -275,6 +347,9 @@ class ContactPosterior(TolerancePosterior):
         guide = self._guide_pins()
         rows = np.arange(n)
         defects = self.model.defects
+        bendable_pins = np.arange(k) if self.model.bendable is None else np.flatnonzero(self.model.bendable)
+        if len(bendable_pins) == 0:
+            bendable_pins = np.arange(k)  # nothing bends: the pin moves redraw zeros
         can_guide = guide is not None and 0.0 < defects.p_bend < 1.0
         for _ in range(self.num_move_sweeps):
             kind = rng.integers(4 if can_guide else 3, size=n)
@@ -283,7 +358,7 @@ class ContactPosterior(TolerancePosterior):
             walk = kind == 0
             e_new[walk] += rng.standard_normal((int(walk.sum()), 2)) * self.move_step_m
             log_q[walk] = self.model.board_error_log_density(e_new[walk]) - self.model.board_error_log_density(e[walk])
-            which = np.asarray(rng.integers(k, size=n))
+            which = bendable_pins[rng.integers(len(bendable_pins), size=n)]
             redraw = np.flatnonzero(kind == 1)
             d_new[redraw, which[redraw]] = defects.sample_pin_offsets_m(1, rng, size=len(redraw))[:, 0]
             rebend = np.flatnonzero((kind == 2) & np.any(d[rows, which] != 0.0, axis=-1))
@@ -305,7 +380,9 @@ class ContactPosterior(TolerancePosterior):
                 straight_new[rows, which] & (straight_new.sum(axis=1) >= 2),
                 straight_old[rows, which] & (straight_old.sum(axis=1) >= 2),
             )
-            safe = (safe | (kind == 0)) & (kind != 3)
+            # (Per-pin tolerances or pegs: a straight pin is not like every other; only the
+            # walk on e is known to keep the class.)
+            safe = ((safe & self.model.exchangeable) | (kind == 0)) & (kind != 3)
             lik_new = self._history_log_lik(e_new, d_new)
             log_u = np.log(rng.random(n))
             with np.errstate(invalid="ignore"):
@@ -362,7 +439,8 @@ class ContactPosterior(TolerancePosterior):
         seen_obs = [obs for obs in observations if obs is not None]
         if seen:
             pin_xy_S = self.nominal_pin_xy_m + d  # (N, K, 2)
-            mean, spread = PredictedCop(pin_xy_S[None], touching[seen], self.contact)  # (F', N, 2), (F', N)
+            loaded = FirstContacts(touching[seen], self.tip_height_m)
+            mean, spread = PredictedCop(pin_xy_S[None], loaded, self.contact)  # (F', N, 2), (F', N)
             cop = np.array([obs.cop_xy_m for obs in seen_obs])[:, None, :]
             base_var = np.array([self._base_var(obs) for obs in seen_obs])[:, None]
             ll = CopLogDensity(cop, base_var, mean, spread, self.contact, self.footprint_area_m2)
@@ -388,6 +466,11 @@ class ContactPosterior(TolerancePosterior):
         scale = 0.5 * float(np.min(gaps[gaps > 0], initial=2e-3))
         d2 = np.sum((np.array(cops)[:, None, :] - P[None]) ** 2, axis=-1)  # (F', K)
         w = np.exp(-0.5 * (d2 - d2.min(axis=1, keepdims=True)) / scale**2)
+        if self.model.bendable is not None:  # a peg is never bent: the guide bends pins only
+            w = w * self.model.bendable
+            w = w[np.any(w > 0, axis=1)]
+            if len(w) == 0:
+                return None
         w /= w.sum(axis=1, keepdims=True)
         guide: np.ndarray = w.mean(axis=0)
         return guide

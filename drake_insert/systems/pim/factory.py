@@ -6,8 +6,6 @@ from drake_insert.cell.components import (
     BoardSpec,
     ComponentSpec,
     DefectModel,
-    UniformTolerance,
-    pin_tolerances_m,
     tolerance_m,
 )
 from drake_insert.systems.pim.api import AdaptationPolicy
@@ -29,12 +27,11 @@ class CellSpecs(Protocol):
 
 def MakePolicy(name: str, cell: CellSpecs, pim_config: PimConfig) -> AdaptationPolicy:
     """A benchmark policy by name. Random samples with PIM's assumed Sigma; the spiral's
-    pitch is the tolerance delta. PIM with contact feedback needs interchangeable pins (one
-    tolerance, no pegs); other parts get pass/fail PIM."""
+    pitch is the tolerance delta. PIM's feedback is pim_config.feedback on every part
+    (contact PIM handles per-pin tolerances and locating pegs)."""
     c, b, d = cell.component, cell.board, cell.defects
     if name == "pim":
-        exchangeable = UniformTolerance(pin_tolerances_m(c, b)) is not None and not c.pegs
-        if pim_config.feedback == "contact" and exchangeable:
+        if pim_config.feedback == "contact":
             return ContactPimPolicy(pim_config, c, b, d)
         return PimPolicy(pim_config, c, b, d)
     if name == "greedy":

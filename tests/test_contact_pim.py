@@ -144,8 +144,9 @@ def test_insertable_mask_is_the_smallest_enclosing_circle_test():
     from drake_insert.cell.components import is_insertable
 
     rng = np.random.default_rng(1)
-    for p_bend, rho, delta in [(0.5, 0.3 * MM, 0.2 * MM), (0.25, 0.4 * MM, 0.1 * MM)]:
-        d = DefectModel(p_bend, rho).sample_pin_offsets_m(8, rng, size=1500)
+    # 14 pins with p_bend 0.3: groups of 0 to ~10 bent pins, each tested on its own.
+    for pins, p_bend, rho, delta in [(8, 0.5, 0.3 * MM, 0.2 * MM), (8, 0.25, 0.4 * MM, 0.1 * MM), (14, 0.3, 0.2 * MM, 0.15 * MM)]:
+        d = DefectModel(p_bend, rho).sample_pin_offsets_m(pins, rng, size=1500)
         got = InsertableMask(d, delta)
         assert got.tolist() == [is_insertable(x, delta) for x in d]
         assert 0.2 < got.mean() < 0.9  # both classes exercised

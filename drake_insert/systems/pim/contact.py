@@ -17,6 +17,7 @@ samples, exactly as PimPolicy does over its samples.
 """
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -66,13 +67,30 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float) -> np.ndarray:
         many = many[~((nb[many] == 2) & (k > 2))]
     if len(many) == 0:
         return out
-    order = np.argsort(~bent[many], axis=1, kind="stable")
-    m = min(k, int(nb[many].max()) + 1)
-    pts = d[many[:, None], order[:, :m]]  # (n', m, 2): the bent pins, then straight ones (0)
+    # Samples with the same number of bent pins together: each group tests only its own
+    # bent pins and one straight pin (more straight pins repeat the point 0), in chunks of
+    # bounded memory (a 40-pin part has up to ~15 bent pins, 210 pairs).
+    m_of = np.minimum(k, nb[many] + 1)
+    for m in np.unique(m_of):
+        rows = many[m_of == m]
+        chunks = max(1, math.ceil(len(rows) * 2 * m**3 / INSERTABLE_MASK_CHUNK_POINTS))
+        for chunk in np.array_split(rows, chunks):
+            out[chunk] = _DiscsShareAPoint(d[chunk], bent[chunk], int(m), delta_m)
+    return out
+
+
+INSERTABLE_MASK_CHUNK_POINTS = 4_000_000  # candidate-pin distances per vectorized chunk
+
+
+def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -> np.ndarray:
+    """(n,) InsertableMask's general case for samples (n, K, 2) with at most m - 1 bent pins
+    each: the bent pins, then straight ones (0), m points in all."""
+    order = np.argsort(~bent, axis=1, kind="stable")
+    pts = np.take_along_axis(d, order[:, :m, None], axis=1)  # (n, m, 2)
     tol = delta_m * delta_m * (1.0 + 1e-9) + 1e-24
     centre_ok = np.all(np.sum((pts[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1) <= tol, axis=2).any(axis=1)
     i, j = np.triu_indices(m, 1)
-    a, b = pts[:, i], pts[:, j]  # (n', P, 2)
+    a, b = pts[:, i], pts[:, j]  # (n, P, 2)
     mid = 0.5 * (a + b)
     ab = b - a
     dist2 = np.sum(ab * ab, axis=-1)
@@ -80,11 +98,11 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float) -> np.ndarray:
     valid = (h2 >= 0) & (dist2 > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
         perp = np.stack([-ab[..., 1], ab[..., 0]], axis=-1) * (np.sqrt(np.maximum(h2, 0.0)) / np.sqrt(dist2))[..., None]
-    cands = np.concatenate([mid + perp, mid - perp], axis=1)  # (n', 2P, 2)
+    cands = np.concatenate([mid + perp, mid - perp], axis=1)  # (n, 2P, 2)
     cvalid = np.concatenate([valid, valid], axis=1)
     inside = np.all(np.sum((cands[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1) <= tol, axis=2) & cvalid
-    out[many] = centre_ok | inside.any(axis=1)
-    return out
+    result: np.ndarray = centre_ok | inside.any(axis=1)
+    return result
 
 
 def _TriangleEnclosingRadius(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -97,6 +115,18 @@ def _TriangleEnclosingRadius(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.
         circum = np.sqrt(a2 * b2 * c2) / (2.0 * np.abs(cross))
     radius: np.ndarray = np.where(not_acute | (cross == 0), 0.5 * np.sqrt(longest2), circum)
     return radius
+
+
+@functools.lru_cache(maxsize=8)
+def ClassPrior(num_pins: int, p_bend: float, rho_max_m: float, delta_m: float, prior_draws: int) -> tuple[float, np.ndarray]:
+    """(pi_N, the non-insertable draws (M, K, 2), read-only) from prior_draws defect draws of
+    a fixed stream: deterministic, so it is memoized (the same part in a learning loop or
+    an episode series costs it once per process; a 40-pin part takes seconds)."""
+    d = DefectModel(p_bend, rho_max_m).sample_pin_offsets_m(num_pins, np.random.default_rng(12345), size=prior_draws)
+    ins = InsertableMask(d, delta_m)
+    bank = d[~ins]
+    bank.flags.writeable = False
+    return 1.0 - float(np.mean(ins)), bank
 
 
 @dataclass
@@ -159,11 +189,9 @@ class ContactPosterior(TolerancePosterior):
             nominal_pin_xy_m=component.nominal_pin_xy_m(),
             lever_arm=lever_arm_m(component.pin_length_m, component.body_size_m[2]),
         )
-        # The class prior, once per policy from a fixed stream (deterministic).
-        d = defects.sample_pin_offsets_m(component.num_pins, np.random.default_rng(12345), size=prior_draws)
-        ins = InsertableMask(d, float(np.min(base.model.delta_m)))
-        p_un = 1.0 - float(np.mean(ins))
-        post.uninsertable_bank_m = d[~ins]
+        p_un, post.uninsertable_bank_m = ClassPrior(
+            component.num_pins, defects.p_bend, defects.rho_max_m, float(np.min(base.model.delta_m)), prior_draws
+        )
         post.log_prior_uninsertable = math.log(p_un) if p_un > 0 else -math.inf
         post.log_prior_insertable = math.log1p(-p_un) if p_un < 1 else -math.inf
         post.uninsertable_fraction = float(uninsertable_fraction) if 0.0 < p_un < 1.0 else float(p_un >= 1.0)

@@ -19,7 +19,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_insert.cell.arm import MakeArmPlant
-from drake_insert.cell.components import ComponentInstance, tolerance_m
+from drake_insert.cell.components import ComponentInstance, pin_tolerances_m, tolerance_m
 from drake_insert.cell.kinematics import CellPoses, SocketKinematics
 from drake_insert.cell.models import JOINT_NAMES
 from drake_insert.episode.metrics import ForceMetricsFromSamples, PeakSensorForce_N
@@ -126,7 +126,13 @@ def BuildInsertionDiagram(
         builder.Connect(station.GetOutputPort("fault"), sia.GetInputPort("fault"))
     if meshcat is not None:
         viz = builder.AddNamedSystem(
-            "insertion_visualizer", InsertionVisualizer(meshcat, poses.X_WB_perceived, cell.xy_tolerance_m)
+            "insertion_visualizer",
+            InsertionVisualizer(
+                meshcat,
+                poses.X_WB_perceived,
+                scenario.component.nominal_pin_xy_m(),
+                pin_tolerances_m(scenario.component, scenario.board),
+            ),
         )
         builder.Connect(sia.GetOutputPort("mode"), viz.GetInputPort("mode"))
         builder.Connect(occt.GetOutputPort("cartesian_trajectory"), viz.GetInputPort("cartesian_trajectory"))

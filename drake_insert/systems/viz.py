@@ -2,9 +2,11 @@
 
 `InsertionVisualizer` draws SIA's mode (a lamp beside the board, one colour per mode),
 OCCT's planned path p_WS(t) (a line strip per plan), PIM's belief (its history-consistent
-samples as points on the board plane) and the proposed x̂* (a disc of radius δ on the
-board plane). `MakeMeshcat` serves Meshcat on localhost only; `WriteRecording` saves a
-recorded episode as one self-contained html file.
+samples as points on the board plane) and the proposed x̂*: one disc per pin on the board
+plane, at that pin's hole moved by x̂*, of that pin's own tolerance δ_k = r_hole,k − r_pin,k
+(a part with mixed drills gets discs of several sizes; `ProposalDiscs`). `MakeMeshcat`
+serves Meshcat on localhost only; `WriteRecording` saves a recorded episode as one
+self-contained html file.
 
 Meshcat animations hold only transforms and properties, not new objects, so every plan
 and every belief gets its own object, shown from its time on by an animated `visible`
@@ -32,7 +34,7 @@ ROOT = "/drake_insert"
 SIA_STATE = f"{ROOT}/sia_state"  # children: one lamp per Mode name
 OCCT_PATH = f"{ROOT}/occt_path"  # children: one line strip per plan, 0, 1, ...
 BELIEF = f"{ROOT}/belief"  # children: one point cloud per proposal id
-PROPOSAL = f"{ROOT}/proposal"
+PROPOSAL = f"{ROOT}/proposal"  # children: one disc per pin, pin0, pin1, ...
 
 MODE_RGBA = {
     Mode.INIT: Rgba(0.6, 0.6, 0.6, 1.0),
@@ -80,6 +82,24 @@ def WriteRecording(meshcat: Meshcat, path: str | Path) -> None:
     WriteAtomically(path, html.encode())
 
 
+@dataclass(frozen=True)
+class ProposalDisc:
+    """One pin's disc of the proposal: where in the proposal's frame (the perceived board
+    frame moved by x̂*) and how wide (the pin's tolerance: its axis inserts inside it)."""
+
+    path: str
+    p_PD_m: tuple[float, float]
+    radius_m: float
+
+
+def ProposalDiscs(hole_xy_m: np.ndarray, pin_tolerances_m: np.ndarray) -> list[ProposalDisc]:
+    """The proposal's discs: one per pin (and peg), centred on its nominal hole (K, 2) in
+    B, of radius its own δ_k (K,)."""
+    holes = np.asarray(hole_xy_m, float).reshape(-1, 2)
+    radii = np.broadcast_to(np.asarray(pin_tolerances_m, float), (len(holes),))
+    return [ProposalDisc(f"{PROPOSAL}/pin{k}", (float(x), float(y)), float(r)) for k, ((x, y), r) in enumerate(zip(holes, radii))]
+
+
 def _Drawable(span_s: tuple[float, ...]) -> bool:
     """Whether a trajectory's time span is a plan to draw (a hold spans all time)."""
     return len(span_s) == 2 and bool(np.all(np.isfinite(span_s))) and span_s[1] > span_s[0]
@@ -102,15 +122,23 @@ class InsertionVisualizer(LeafSystem):
 
     Inputs: mode (1-vector, SIA Mode), cartesian_trajectory (PiecewisePolynomial p_WS(t)
     from OCCT), proposal (ProposalMessage) and belief ((N, 2) board-plane offsets from the
-    perceived nominal pose, m). Every period_s it sends only what changed; what it has sent
+    perceived nominal pose, m). hole_xy_m (K, 2) are the nominal holes in B and
+    pin_tolerances_m (K,) each pin's δ_k: the proposal's discs. Every period_s it sends only what changed; what it has sent
     is its state, so that the comparison is explicit (meshcat calls are its only effect,
     each stamped with the sim time for a recording)."""
 
-    def __init__(self, meshcat: Meshcat, X_WB_perceived: RigidTransform, tolerance_m: float, period_s: float = 0.05):
+    def __init__(
+        self,
+        meshcat: Meshcat,
+        X_WB_perceived: RigidTransform,
+        hole_xy_m: np.ndarray,
+        pin_tolerances_m: np.ndarray,
+        period_s: float = 0.05,
+    ):
         super().__init__()
         self._meshcat = meshcat
         self._X_WB = X_WB_perceived
-        self._tolerance_m = tolerance_m
+        self._discs = ProposalDiscs(hole_xy_m, pin_tolerances_m)
         self._mode = self.DeclareVectorInputPort("mode", 1)
         self._trajectory = self.DeclareAbstractInputPort(
             "cartesian_trajectory", AbstractValue.Make(PiecewisePolynomial(np.zeros((3, 1))))
@@ -129,7 +157,7 @@ class InsertionVisualizer(LeafSystem):
         return cast(np.ndarray, (self._X_WB.rotation().matrix() @ p_B.T).T + self._X_WB.translation())
 
     def _initialize(self, context: Any, state: Any) -> None:
-        """Clears a previous episode's drawing, builds the lamp and the proposal disc, and
+        """Clears a previous episode's drawing, builds the lamp and the proposal's discs, and
         points the camera at the board."""
         meshcat, t = self._meshcat, context.get_time()
         meshcat.Delete(ROOT)
@@ -138,7 +166,9 @@ class InsertionVisualizer(LeafSystem):
         for mode, rgba in MODE_RGBA.items():
             meshcat.SetObject(f"{SIA_STATE}/{mode.name}", Sphere(LAMP_RADIUS_M), rgba)
             meshcat.SetProperty(f"{SIA_STATE}/{mode.name}", "visible", False, t)
-        meshcat.SetObject(PROPOSAL, Cylinder(self._tolerance_m, 2e-5), PROPOSAL_RGBA)
+        for disc in self._discs:
+            meshcat.SetObject(disc.path, Cylinder(disc.radius_m, 2e-5), PROPOSAL_RGBA)
+            meshcat.SetTransform(disc.path, RigidTransform([*disc.p_PD_m, 0.0]))
         meshcat.SetProperty(PROPOSAL, "visible", False, t)
         p_WB = self._X_WB.translation()
         meshcat.SetCameraPose(p_WB + np.array([-0.055, -0.07, 0.028]), p_WB + np.array([0.0, 0.0, 0.004]))

@@ -86,8 +86,8 @@ def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_part_argument(parser: argparse.ArgumentParser, allow_all: bool = False) -> None:
-    extra = " (all: every library part, one row each)" if allow_all else ""
+def _add_part_argument(parser: argparse.ArgumentParser, all_means: str = "") -> None:
+    extra = f" (all: {all_means})" if all_means else ""
     parser.add_argument("--part", metavar="NAME", help=f"a library part (drake-insert parts){extra}")
 
 
@@ -328,11 +328,14 @@ def _cmd_bench(args) -> int:
     _check_output_path(args.json, "--json")
     results = {}
     only = args.only
-    scenario = LoadScenario(args.scenario, args.set)
+    if args.part and only != "sim":
+        raise ScenarioError(f"--part: only with --only sim (the station's real-time factor), not --only {only}")
+    scenario = LoadScenario(args.scenario, _part_overrides(args))
     if only in ("sim", "all"):
         from drake_insert.experiments.bench_sim import BenchSim
 
-        results["sim"] = BenchSim(scenario, repeats=args.repeats)
+        part = _part_overrides(args)[len(args.set) :]
+        results["sim"] = BenchSim(scenario, repeats=args.repeats, part_overrides=[*args.set, *part] if part else ())
     if only in ("occt", "all"):
         from drake_insert.experiments.bench_occt import BenchOcct
 
@@ -474,7 +477,18 @@ def _cmd_learn(args) -> int:
     from drake_insert.learning.executors import MakeExecutor
     from drake_insert.learning.objectives import MakeObjective
 
-    overrides = _part_overrides(args)
+    family = None
+    if args.part == "all":
+        from drake_insert.cell.parts import PartNames
+
+        if args.group != "pim":
+            raise ScenarioError(f"--part all: only with --group pim (the geometric objective), not --group {args.group}")
+        family = tuple((name, tuple(_part_overrides(args, name))) for name in PartNames())
+        for _, part_overrides in family:  # every part loads before any worker starts
+            LoadScenario(args.scenario, part_overrides)
+        overrides = list(args.set)
+    else:
+        overrides = _part_overrides(args)
     scenario = LoadScenario(args.scenario, overrides)  # fail fast on a bad scenario, before any worker starts
     _check_outputs_in_folder(args.out, LEARN_FILES, "--out")
     _check_ray_address(args.ray_address)
@@ -493,7 +507,12 @@ def _cmd_learn(args) -> int:
         fine_tune=bool(args.init) or args.group == "all",
         range_fraction=args.range_fraction,
     )
-    objective = MakeObjective(args.group, args.scenario, overrides, num_tasks=args.tasks, num_episodes=args.episodes)
+    if family is not None:
+        from drake_insert.learning.objectives import PimFamilyObjective
+
+        objective = PimFamilyObjective(family, args.scenario, num_tasks=args.tasks)
+    else:
+        objective = MakeObjective(args.group, args.scenario, overrides, num_tasks=args.tasks, num_episodes=args.episodes)
     args.interrupt_note = f"; the finished evaluations are kept in {args.out}/evaluations.csv (--resume continues)"
     executor = MakeExecutor(args.executor, args.workers, args.ray_address)  # started by its first map
     try:
@@ -531,6 +550,40 @@ def _cmd_campaign(args) -> int:
         WriteJsonAtomically(args.json, {"summary": summary, "episodes": rows})
     if args.figure:
         PlotCampaign(rows, args.figure)
+    return 0
+
+
+def _cmd_episodes(args) -> int:
+    """Full-physics episodes of a part (or every part) with fixed parameters."""
+    from drake_insert.cell.parts import PartNames
+    from drake_insert.experiments.part_episodes import RunPartEpisodes
+    from drake_insert.learning.executors import MakeExecutor
+
+    _check_output_path(args.json, "--json")
+    params = _load_params(args.params)
+    names = PartNames() if args.part == "all" else [args.part or ""]
+    overrides = {name: _part_overrides(args, name or None) for name in names}
+    for name in names:  # every part loads before any runs
+        LoadScenario(args.scenario, overrides[name])
+    seed = args.seed if args.seed is not None else 0
+    out = {}
+    for name in names:
+        executor = MakeExecutor(args.executor, args.workers)
+        summary, rows = RunPartEpisodes(
+            args.scenario, overrides[name], params, args.episodes, seed, executor, insertable_only=args.insertable_only
+        )
+        out[name or "scenario"] = {"summary": summary, "episodes": rows}
+        s = summary
+        print(
+            f"{name or 'scenario':<16} success {s['successes']}/{s['episodes']} (insertable {s['successes_insertable']}"
+            f"/{s['insertable']})  attempts {s['mean_attempts_success']:.2f}  peak {s['peak_contact_force_N']:.2f} N"
+            f"  above 5 N {s['time_above_5N_s_max']:.3f} s  collisions {s['collisions_detected']}/{s['collisions_occurred']}"
+            f"  undetected {s['collisions_undetected']}  exceptions {s['uncaught_exceptions']}",
+            flush=True,
+        )
+    if args.json:
+        definition = {"scenario": args.scenario, "set": args.set, "params": args.params or "", "seed": seed}
+        WriteJsonAtomically(args.json, {**definition, "insertable_only": args.insertable_only, "parts": out})
     return 0
 
 
@@ -605,6 +658,7 @@ def MakeParser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="benchmarks that print figures (medians, side-by-side ratios)")
     _add_scenario_arguments(bench)
+    _add_part_argument(bench)
     bench.add_argument("--only", choices=["sim", "occt", "slm", "occt-vs-diffik", "log", "gym", "all"], default="all")
     bench.add_argument("--repeats", type=_Integer(1), default=3)
     bench.add_argument("--json", metavar="OUT.json", help="write the figures as JSON")
@@ -612,7 +666,7 @@ def MakeParser() -> argparse.ArgumentParser:
 
     pim = sub.add_parser("pim-bench", help="PIM and its baselines on the geometric task simulator")
     _add_scenario_arguments(pim)
-    _add_part_argument(pim, allow_all=True)
+    _add_part_argument(pim, "every library part, one row each")
     pim.add_argument("--policy", choices=[*POLICY_NAMES, "all"], default="all")
     pim.add_argument("--tasks", type=_Integer(1), default=500)
     pim.add_argument("--params", metavar="PARAMS.yaml", help="Table I parameters (e.g. best_params.yaml from learn)")
@@ -627,7 +681,7 @@ def MakeParser() -> argparse.ArgumentParser:
 
     learn = sub.add_parser("learn", help="SLM: CMA-ES over a Table I parameter group")
     _add_scenario_arguments(learn)
-    _add_part_argument(learn)
+    _add_part_argument(learn, "the pim group over tasks spread over every library part")
     learn.add_argument("--group", choices=["low", "pim", "all"], required=True)
     learn.add_argument("--generations", type=_Integer(1), default=10)
     learn.add_argument("--popsize", type=_Integer(2), default=None)
@@ -638,7 +692,9 @@ def MakeParser() -> argparse.ArgumentParser:
     learn.add_argument("--resume", action="store_true", help="continue the run in --out")
     learn.add_argument("--init", metavar="PARAMS.yaml", help="start from these parameters (fine-tune mode)")
     learn.add_argument("--range-fraction", type=_Fraction, default=0.2, help="fine-tune box, fraction of each range")
-    learn.add_argument("--tasks", type=_Integer(1), default=100, help="pim group: tasks per evaluation")
+    learn.add_argument(
+        "--tasks", type=_Integer(1), default=100, help="pim group: tasks per evaluation (--part all: over all parts)"
+    )
     learn.add_argument("--episodes", type=_Integer(1), default=1, help="low/all groups: episodes per evaluation")
     learn.set_defaults(run=_cmd_learn)
 
@@ -652,6 +708,19 @@ def MakeParser() -> argparse.ArgumentParser:
     campaign.add_argument("--figure", metavar="OUT.png", help="write the force histograms")
     campaign.add_argument("--log", metavar="DIR", help="write each episode's MCAP log into DIR (seed_<seed>.mcap)")
     campaign.set_defaults(run=_cmd_campaign)
+
+    episodes = sub.add_parser("episodes", help="full-physics episodes of a part with fixed parameters (transfer)")
+    _add_scenario_arguments(episodes)
+    _add_part_argument(episodes, "every library part in turn")
+    episodes.add_argument("--params", metavar="PARAMS.yaml", help="Table I parameters (e.g. best_params.yaml from learn)")
+    episodes.add_argument("--episodes", type=_Integer(1), default=10, help="episodes per part (default: %(default)s)")
+    episodes.add_argument(
+        "--insertable-only", action="store_true", help="skip the instances that no pose inserts (counted in the summary)"
+    )
+    episodes.add_argument("--executor", choices=["serial", "process", "ray"], default="serial")
+    episodes.add_argument("--workers", type=_Integer(1), default=None, help="default: one per core")
+    episodes.add_argument("--json", metavar="OUT.json", help="write every part's summary and episodes as JSON")
+    episodes.set_defaults(run=_cmd_episodes)
 
     log = sub.add_parser("log", help="read episode logs (MCAP) written with --log")
     log_sub = log.add_subparsers(dest="log_command", required=True, parser_class=_Parser)

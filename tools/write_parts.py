@@ -73,6 +73,7 @@ def DipSocket(n: int, row_mm: float, width_mm: float, part_number: str, mass_g: 
 PARTS = [
     DipSocket(8, 7.62, 10.1, "110-43-308-41-001000", 0.6),
     DipSocket(14, 7.62, 10.1, "110-43-314-41-001000", 1.0),
+    DipSocket(20, 7.62, 10.1, "110-43-320-41-001000", 1.4),  # mass between the DIP-14 and DIP-40 entries
     DipSocket(40, 15.24, 17.7, "110-43-640-41-001000", 2.9),
     Part(
         name="header_1x06",

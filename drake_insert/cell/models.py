@@ -294,17 +294,49 @@ def board_boxes(component: ComponentSpec, board: BoardSpec) -> list[tuple[np.nda
             radial = 0.5 * (r_hole + r_out)
             centre = np.array([cx + radial * np.cos(theta), cy + radial * np.sin(theta), z])
             boxes.append((centre, np.array([r_out - r_hole, width, h]), theta))
-    # Tile the outline minus the hole cells with a grid of axis-aligned boxes.
-    sx, sy = 0.5 * np.asarray(board.size_m, float)
+    # Tile the outline minus the hole cells: a grid of axis-aligned cells, merged into as
+    # few boxes as runs allow (every proximity geometry costs SceneGraph's collision
+    # filter time linear in the count, so the build grows with its square).
+    for (x0, x1), (y0, y1) in _FreeRectangles(holes, halves, 0.5 * np.asarray(board.size_m, float)):
+        boxes.append((np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), z]), np.array([x1 - x0, y1 - y0, h]), 0.0))
+    return boxes
+
+
+def _FreeRectangles(holes: np.ndarray, halves: np.ndarray, half_size: np.ndarray) -> list[tuple[tuple, tuple]]:
+    """Disjoint rectangles ((x0, x1), (y0, y1)) whose union is the board outline minus the
+    square hole cells: the grid of the cells' edges, its free cells merged into vertical
+    runs per column, then equal runs of neighbouring columns merged."""
+    sx, sy = half_size
     xs = sorted({-sx, sx, *np.round(holes[:, 0] - halves, 12), *np.round(holes[:, 0] + halves, 12)})
     ys = sorted({-sy, sy, *np.round(holes[:, 1] - halves, 12), *np.round(holes[:, 1] + halves, 12)})
+    columns: list[tuple[tuple, list]] = []  # ((x0, x1), [(y0, y1), ...]) per grid column
     for x0, x1 in zip(xs[:-1], xs[1:]):
+        if x1 - x0 <= 1e-9:
+            continue
+        runs: list[list[float]] = []
         for y0, y1 in zip(ys[:-1], ys[1:]):
             mx, my = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
             in_cell = np.any((np.abs(holes[:, 0] - mx) < halves) & (np.abs(holes[:, 1] - my) < halves))
-            if not in_cell and x1 - x0 > 1e-9 and y1 - y0 > 1e-9:
-                boxes.append((np.array([mx, my, z]), np.array([x1 - x0, y1 - y0, h]), 0.0))
-    return boxes
+            if in_cell or y1 - y0 <= 1e-9:
+                continue
+            if runs and runs[-1][1] == y0:
+                runs[-1][1] = y1
+            else:
+                runs.append([y0, y1])
+        columns.append(((x0, x1), [tuple(r) for r in runs]))
+    rectangles: list[tuple[tuple, tuple]] = []
+    open_runs: dict[tuple, float] = {}  # run -> x where it started, while neighbours share it
+    previous_x1 = None
+    for (x0, x1), runs in columns:
+        contiguous = previous_x1 == x0
+        for run in list(open_runs):
+            if not contiguous or run not in runs:
+                rectangles.append(((open_runs.pop(run), x0 if contiguous else previous_x1), run))
+        for run in runs:
+            open_runs.setdefault(run, x0)
+        previous_x1 = x1
+    rectangles += [((start, previous_x1), run) for run, start in open_runs.items()]
+    return rectangles
 
 
 def hole_cell_half_sizes_m(component: ComponentSpec, board: BoardSpec) -> np.ndarray:
@@ -323,10 +355,18 @@ def hole_cell_half_sizes_m(component: ComponentSpec, board: BoardSpec) -> np.nda
 
 
 def AddBoard(
-    plant: Any, component: ComponentSpec, board: BoardSpec, X_WB: Any, contact: ContactProperties, hydroelastic: bool
+    plant: Any,
+    component: ComponentSpec,
+    board: BoardSpec,
+    X_WB: Any,
+    contact: ContactProperties,
+    hydroelastic: bool,
+    visuals: bool = True,
 ) -> list[Any]:
     """Registers the board's boxes as rigid geometry anchored to the world at X_WB (anchored
-    geometry is never re-posed, which keeps a step cheap with ~150 boxes); returns their ids."""
+    geometry is never re-posed, which keeps a step cheap with ~150 boxes); returns their ids.
+    visuals=False leaves out their illustration geometry (nothing draws it without Meshcat,
+    and a 40-pin board has ~650 boxes)."""
     from pydrake.geometry import (
         AddContactMaterial,
         AddRigidHydroelasticProperties,
@@ -352,7 +392,8 @@ def AddBoard(
         X_WG = X_WB.multiply(RigidTransform(RollPitchYaw(0.0, 0.0, yaw), centre))
         shape = Box(*size)
         ids.append(plant.RegisterCollisionGeometry(world, X_WG, shape, f"board{k}", properties))
-        plant.RegisterVisualGeometry(world, X_WG, shape, f"board_visual{k}", np.array([0.1, 0.45, 0.2, 1.0]))
+        if visuals:
+            plant.RegisterVisualGeometry(world, X_WG, shape, f"board_visual{k}", np.array([0.1, 0.45, 0.2, 1.0]))
     return ids
 
 

@@ -91,6 +91,38 @@ class PimObjective:
 
 
 @dataclass
+class PimFamilyObjective:
+    """Eq. (1)'s expectation over component types for the `pim` group: eq. (6) over tasks
+    spread evenly over a family of parts (one PimObjective of num_tasks / len(parts)
+    tasks each, the remainder to the first parts), averaged over all the tasks."""
+
+    parts: tuple  # ((name, overrides), ...)
+    scenario_file: str
+    num_tasks: int = 108
+    metric_names: tuple = ("success_rate", "mean_trials", "t_comp_s")
+
+    def objectives(self) -> list[PimObjective]:
+        n, parts = self.num_tasks, self.parts
+        return [
+            PimObjective(self.scenario_file, tuple(overrides), num_tasks=n // len(parts) + (k < n % len(parts)))
+            for k, (_, overrides) in enumerate(parts)
+        ]
+
+    def Definition(self) -> dict:
+        """What defines this objective (run.yaml; a resumed run must have the same)."""
+        return {"family": {name: o.Definition() for (name, _), o in zip(self.parts, self.objectives())}}
+
+    def evaluate(self, params: Mapping[str, Value], seed: int) -> Evaluation:
+        results = [(o.num_tasks, o.evaluate(params, seed + 1000 * k)) for k, o in enumerate(self.objectives())]
+        total = sum(n for n, _ in results)
+        mean = lambda get: float(sum(n * get(e) for n, e in results) / total)  # noqa: E731
+        return Evaluation(
+            reward=mean(lambda e: e.reward),
+            metrics={name: mean(lambda e, name=name: e.metrics[name]) for name in self.metric_names},
+        )
+
+
+@dataclass
 class EpisodeObjective:
     """Eq. (5) averaged over `num_episodes` full-physics episodes (seeds derived from the
     evaluation seed). feasible=True: perfect socket and perception; False: component

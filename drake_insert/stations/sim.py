@@ -72,7 +72,9 @@ def MakeStation(
     arm = AddArmWithTool(
         plant, scenario.component, instance, scenario.contact, hydroelastic, scenario.gripper, ur10_parameters=ur10_parameters
     )
-    board_geometries = AddBoard(plant, scenario.component, scenario.board, poses.X_WB_true, scenario.contact, hydroelastic)
+    board_geometries = AddBoard(
+        plant, scenario.component, scenario.board, poses.X_WB_true, scenario.contact, hydroelastic, visuals=meshcat is not None
+    )
     plant.Finalize()
     plant.SetDefaultPositions(arm.ur10, poses.q_start)
     _ExcludeCollisionsWithinArm(plant, scene_graph, arm, board_geometries)

@@ -302,40 +302,44 @@ def board_boxes(component: ComponentSpec, board: BoardSpec) -> list[tuple[np.nda
     return boxes
 
 
-def _FreeRectangles(holes: np.ndarray, halves: np.ndarray, half_size: np.ndarray) -> list[tuple[tuple, tuple]]:
+Span = tuple[float, float]
+
+
+def _FreeRectangles(holes: np.ndarray, halves: np.ndarray, half_size: np.ndarray) -> list[tuple[Span, Span]]:
     """Disjoint rectangles ((x0, x1), (y0, y1)) whose union is the board outline minus the
     square hole cells: the grid of the cells' edges, its free cells merged into vertical
     runs per column, then equal runs of neighbouring columns merged."""
-    sx, sy = half_size
+    sx, sy = (float(v) for v in half_size)
     xs = sorted({-sx, sx, *np.round(holes[:, 0] - halves, 12), *np.round(holes[:, 0] + halves, 12)})
     ys = sorted({-sy, sy, *np.round(holes[:, 1] - halves, 12), *np.round(holes[:, 1] + halves, 12)})
-    columns: list[tuple[tuple, list]] = []  # ((x0, x1), [(y0, y1), ...]) per grid column
+    columns: list[tuple[Span, list[Span]]] = []  # per grid column: its x span and free y runs
     for x0, x1 in zip(xs[:-1], xs[1:]):
         if x1 - x0 <= 1e-9:
             continue
-        runs: list[list[float]] = []
+        runs: list[Span] = []
         for y0, y1 in zip(ys[:-1], ys[1:]):
             mx, my = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
             in_cell = np.any((np.abs(holes[:, 0] - mx) < halves) & (np.abs(holes[:, 1] - my) < halves))
             if in_cell or y1 - y0 <= 1e-9:
                 continue
             if runs and runs[-1][1] == y0:
-                runs[-1][1] = y1
+                runs[-1] = (runs[-1][0], y1)
             else:
-                runs.append([y0, y1])
-        columns.append(((x0, x1), [tuple(r) for r in runs]))
-    rectangles: list[tuple[tuple, tuple]] = []
-    open_runs: dict[tuple, float] = {}  # run -> x where it started, while neighbours share it
-    previous_x1 = None
+                runs.append((y0, y1))
+        columns.append(((x0, x1), runs))
+    rectangles: list[tuple[Span, Span]] = []
+    open_runs: dict[Span, float] = {}  # run -> x where it started, while neighbours share it
+    previous_x1: float | None = None
     for (x0, x1), runs in columns:
         contiguous = previous_x1 == x0
         for run in list(open_runs):
             if not contiguous or run not in runs:
-                rectangles.append(((open_runs.pop(run), x0 if contiguous else previous_x1), run))
+                end = x0 if contiguous else previous_x1
+                rectangles.append(((open_runs.pop(run), float(end if end is not None else x0)), run))
         for run in runs:
             open_runs.setdefault(run, x0)
         previous_x1 = x1
-    rectangles += [((start, previous_x1), run) for run, start in open_runs.items()]
+    rectangles += [((start, float(previous_x1 if previous_x1 is not None else start)), run) for run, start in open_runs.items()]
     return rectangles
 
 

@@ -47,6 +47,7 @@ WORK = [
     ("drake_insert.episode.run", "RunEpisode"),
     ("drake_insert.experiments.pim_bench", "RunPimBench"),
     ("drake_insert.experiments.campaign", "RunCampaign"),
+    ("drake_insert.experiments.part_episodes", "RunPartEpisodes"),
     ("drake_insert.experiments.bench_sim", "BenchSim"),
     ("drake_insert.experiments.bench_occt", "BenchOcct"),
     ("drake_insert.experiments.plots", "MakeReport"),
@@ -194,7 +195,9 @@ _scenarios = st.sampled_from(
 def cases(draw):
     """(argv, scenario file text or None)."""
     command = draw(
-        st.sampled_from(["simulate", "simulate", "simulate", "run", "bench", "pim-bench", "learn", "campaign", "report"])
+        st.sampled_from(
+            ["simulate", "simulate", "simulate", "run", "bench", "pim-bench", "learn", "campaign", "episodes", "report"]
+        )
     )
     argv = [command]
     scenario = draw(_scenarios)
@@ -229,6 +232,13 @@ def cases(draw):
             ("--executor", st.sampled_from(["serial", "process"])),
             ("--json", _outputs),
             ("--figure", _outputs),
+        ],
+        "episodes": [
+            ("--episodes", _ints),
+            ("--part", st.sampled_from(["dip8_socket", "all", "nope"])),
+            ("--params", st.sampled_from(["missing.yaml", "fifo"])),
+            ("--insertable-only", None),
+            ("--json", _outputs),
         ],
         "report": [
             ("--out", _outputs),

@@ -13,14 +13,15 @@ import json
 import statistics
 import time
 
+from drake_insert.cell.models import board_boxes
 from drake_insert.cell.parts import PartFootprint, PartNames
 from drake_insert.episode.run import BuildInsertionDiagram
 from drake_insert.scenario import DEFAULT_SCENARIO, LoadScenario
 
 
 def BenchBuilds(scenario_file: str, repeats: int, parts: list[str] | None = None, overrides=()) -> dict:
-    """{part: {median_s, min_s, first_s, num_pins, repeats}}, "paper_socket" for the
-    scenario's own."""
+    """{part: {median_s, min_s, first_s, num_pins, board_boxes, repeats}}, "paper_socket"
+    for the scenario's own."""
     out = {}
     for name in parts or ["paper_socket", *PartNames()]:
         part = [] if name == "paper_socket" else [f"component.footprint={PartFootprint(name)}"]
@@ -36,6 +37,7 @@ def BenchBuilds(scenario_file: str, repeats: int, parts: list[str] | None = None
             "min_s": min(times),
             "first_s": first,
             "num_pins": scenario.component.num_pins,
+            "board_boxes": len(board_boxes(scenario.component, scenario.board)),
             "repeats": repeats,
         }
         n = scenario.component.num_pins

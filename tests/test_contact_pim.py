@@ -108,8 +108,8 @@ def test_the_simulated_wrench_reads_back_as_the_touching_tips_within_the_noise(s
         cops.append(obs.cop_xy_m)
     cops = np.array(cops)
     np.testing.assert_allclose(cops.mean(axis=0), P[6] + d[6], atol=0.15 * MM)
-    # Mini45 noise over 28 ms at 1 kHz and 1.9 N: sqrt((1/752)² + (0.107/16)²) / (sqrt(28) 1.9) = 0.68 mm.
-    assert 0.6 * MM < cops.std(axis=0).mean() < 0.76 * MM
+    # Mini45 noise over 52 ms at 1 kHz and 1.8 N: sqrt((1/752)² + (0.107/16)²) / (sqrt(52) 1.8) = 0.52 mm.
+    assert 0.46 * MM < cops.std(axis=0).mean() < 0.58 * MM
     assert SimulateWrench(model, P, d, np.zeros(2), np.array([0.0, -0.1 * MM]), delta, L, rng) is None  # it inserts
 
 
@@ -152,14 +152,15 @@ def test_insertable_mask_is_the_smallest_enclosing_circle_test():
         assert 0.2 < got.mean() < 0.9  # both classes exercised
 
 
-@pytest.mark.parametrize("sensor_rate_hz, least_mass", [(1000.0, 0.85), (7000.0, 0.88)])
+@pytest.mark.parametrize("sensor_rate_hz, least_mass", [(1000.0, 0.9), (7000.0, 0.9)])
 def test_one_contact_failure_puts_the_defect_mass_on_the_pin_that_touched(scenario, sensor_rate_hz, least_mass):
     """Pin 5 bent 0.3 mm (between delta and 2 delta), the board exact: the failure at x*
     touches pin 5 alone, and most of the posterior's samples then have pin 5 as their
     most bent pin (the bend's direction is not observed, only which pin touched). With the
-    Mini45 read at 1 kHz the CoP's noise is 0.68 mm and the mass 0.88; at the 7 kHz its
-    Net F/T box streams, 0.26 mm and 0.89 (the issue asks 0.9: the rest is the 5 %
-    outlier term and the samples in which the whole board error explains the miss)."""
+    Mini45 read at 1 kHz over the 52 ms window the CoP's noise is 0.53 mm and the mass
+    0.92; at the 7 kHz its Net F/T box streams, 0.20 mm and 0.92 (the issue asks 0.9; the
+    point cell's contact model gave 0.88 and 0.89; the rest is the 5 % outlier term and
+    the samples in which the whole board error explains the miss)."""
     c, delta, _L, _P = _setup(scenario)
     contact = dataclasses.replace(scenario.pim.contact, sensor_rate_hz=sensor_rate_hz)
     model = TaskWrenchModel.FromComponent(contact, c, delta)
@@ -179,8 +180,8 @@ def test_one_contact_failure_puts_the_defect_mass_on_the_pin_that_touched(scenar
 
 
 def test_tasks_with_one_bent_pin_insert_within_five_contact_attempts(scenario):
-    """The issue asks >= 90 % within 5 attempts. Measured: 50 % with contact feedback and
-    60 % with pass/fail on these 30 tasks: after the first failure the contacts tell only
+    """The issue asks >= 90 % within 5 attempts. Measured: 47 % with contact feedback (50 %
+    with the point cell's contact model) and 60 % with pass/fail on these 30 tasks: after the first failure the contacts tell only
     that the tried pose was wrong (which straight pins touch there is known beforehand),
     so the bend's direction is searched as with pass/fail (docs/PIM.md). This guards the
     level reached."""
@@ -202,8 +203,9 @@ def test_tasks_with_one_bent_pin_insert_within_five_contact_attempts(scenario):
 def test_non_insertable_sockets_are_all_given_up_with_contact_feedback(scenario):
     """Pins 1 and 6 bent 0.25 mm in opposite directions (0.5 mm apart > 2 delta), in eight
     directions: every one is given up (pass/fail PIM gives up on 3 of them, after 18-19).
-    The issue asks within 8 failures: 7.9 on average at level 0.2, 9.4 at the default 0.1
-    (docs/PIM.md: the level that keeps false give-ups under 2 %)."""
+    The issue asks within 8 failures: 9.75 on average at the default level 0.1 (docs/PIM.md:
+    the level that keeps false give-ups under 2 %) with the hydroelastic calibration's
+    contact model; 9.4 with the point cell's, and 7.9 with it at level 0.2."""
     c, delta, _L, _P = _setup(scenario)
     model = TaskWrenchModel.FromComponent(scenario.pim.contact, c, delta)
     pim = _contact_pim(scenario)
@@ -218,7 +220,7 @@ def test_non_insertable_sockets_are_all_given_up_with_contact_feedback(scenario)
         assert result.gave_up, result
         assert result.insertable_probability < scenario.pim.give_up_insertable_probability
         attempts.append(result.attempts)
-    assert np.mean(attempts) <= 9.5, attempts
+    assert np.mean(attempts) <= 10.0, attempts
 
 
 @pytest.mark.slow  # 600 geometric tasks, ~50 s

@@ -52,19 +52,23 @@ class ContactModelConfig:
     sensor_rate_hz: float = 1000.0
     # The averaging window (from the alarm to the start of the lift) and its mean normal
     # force: the geometric simulator's (the closed loop passes its own); the medians of the
-    # physics calibration (docs/PIM.md: 14 readings of the 500 Hz simulated sensor, 1.92 N).
-    window_s: float = 0.028
-    contact_force_N: float = 1.9
+    # hydroelastic cell's calibration (docs/PIM.md: 26 readings of its 500 Hz simulated
+    # sensor, 52 ms, at 1.82 N; the point-contact cell's: 14 readings at 250 Hz, 56 ms).
+    window_s: float = 0.052
+    contact_force_N: float = 1.8
     # How the touching tips share the force: in proportion to exp(g . p_k), g in 1/m (a
-    # socket tilted against the board loads its lowest tips first). Fitted to the physics
-    # calibration (tools/calibrate_contact_cop.py; equal shares, g = 0, miss by 3.4 mm rms).
-    load_gradient_per_m: list[float] = field(default_factory=lambda: [-864.0, -116.0])
+    # socket tilted against the board loads its lowest tips first). Fitted to the
+    # hydroelastic cell's collisions (tools/fit_contact_cop.py; equal shares, g = 0, miss by
+    # 2.7 mm rms along x; the point-contact cell's fit is (-864, -116)).
+    load_gradient_per_m: list[float] = field(default_factory=lambda: [-368.0, -79.0])
     # CoP error of the model against the physics cell, per axis (std): where on the tip
-    # face (or the hole's edge) a pin presses; the calibration's residual.
-    model_error_m: float = 0.0004
+    # face (or the hole's edge) a pin presses. Maximum likelihood on the hydroelastic cell's
+    # collisions with the spread term below (single-pin contacts: 0.25 mm median).
+    model_error_m: float = 0.00026
     # With several pins touching the split is uncertain: the CoP's extra spread is this
-    # fraction of the force-weighted rms distance of the touching tips from their CoP.
-    spread_fraction: float = 0.1
+    # fraction of the force-weighted rms distance of the touching tips from their CoP
+    # (maximum likelihood on the same collisions, with model_error_m).
+    spread_fraction: float = 0.21
     # A wrench whose normal force is below this is not an observation (N).
     min_normal_force_N: float = 0.5
     # Probability that an accepted observation is an outlier (uniform over the footprint);

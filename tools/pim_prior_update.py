@@ -4,7 +4,9 @@ from several Σ; reports the capped attempts (a failure counts max_trials + 1) o
 of the sequence (default tasks 101-300) and the final Σ estimate.
 
     .venv/bin/python tools/pim_prior_update.py [--camera-mm 0.15] [--start-mm 0.05 0.3] [--tasks 300]
-        [--window 100 300] [--seed 3] [--feedback contact] [--json docs/figures/pim_prior_update.json]
+        [--window 100 300] [--seed 3] [--feedback contact] [--dof 0] [--json docs/figures/pim_prior_update.json]
+
+--dof > 2 gives every PIM a Student t prior on the board error (pim.board_error_dof).
 """
 
 import argparse
@@ -21,8 +23,12 @@ from drake_insert.scenario import LoadScenario
 from drake_insert.systems.pim.factory import MakePolicy
 
 
-def Run(scenario, sigma_m: float, update: str, feedback: str, num_tasks: int, seed: int, max_trials: int = 20) -> dict:
-    config = dataclasses.replace(scenario.pim, sigma_x_m=sigma_m, sigma_y_m=sigma_m, prior_update=update, feedback=feedback)
+def Run(
+    scenario, sigma_m: float, update: str, feedback: str, num_tasks: int, seed: int, max_trials: int = 20, dof: float = 0.0
+) -> dict:
+    config = dataclasses.replace(
+        scenario.pim, sigma_x_m=sigma_m, sigma_y_m=sigma_m, prior_update=update, feedback=feedback, board_error_dof=dof
+    )
     delta = tolerance_m(scenario.component, scenario.board)
     model = TaskWrenchModel.FromComponent(config.contact, scenario.component, delta) if feedback == "contact" else None
     pim = MakePolicy("pim", scenario, config)
@@ -50,6 +56,7 @@ def main() -> None:
     parser.add_argument("--window", type=int, nargs=2, default=[100, 300], help="0-based [first, end) tasks scored")
     parser.add_argument("--seed", type=int, default=3)
     parser.add_argument("--feedback", choices=["binary", "contact"], default="contact")
+    parser.add_argument("--dof", type=float, default=0.0, help="Student t prior's degrees of freedom (0: Gaussian)")
     parser.add_argument("--json", metavar="OUT.json")
     args = parser.parse_args()
     lo, hi = args.window
@@ -58,10 +65,10 @@ def main() -> None:
         sys.exit(2)
     camera = args.camera_mm * 1e-3
     scenario = LoadScenario(overrides=[f"perception.sigma_x_m={camera}", f"perception.sigma_y_m={camera}"])
-    runs = [Run(scenario, camera, "none", args.feedback, args.tasks, args.seed)]
+    runs = [Run(scenario, camera, "none", args.feedback, args.tasks, args.seed, dof=args.dof)]
     for start in args.start_mm:
         for update in ("none", "online"):
-            runs.append(Run(scenario, start * 1e-3, update, args.feedback, args.tasks, args.seed))
+            runs.append(Run(scenario, start * 1e-3, update, args.feedback, args.tasks, args.seed, dof=args.dof))
     reference = None
     print(f"| start Σ mm | prior_update | capped attempts, tasks {lo + 1}-{hi} (insertable) | vs true Σ | final Σ mm |")
     print("|---|---|---|---|---|")
@@ -75,7 +82,14 @@ def main() -> None:
             f"| {run['vs_true_sigma']:.3f} | {np.round(np.array(run['final_sigma_m']) * 1e3, 3).tolist()} |"
         )
     if args.json:
-        out = {"camera_m": camera, "seed": args.seed, "feedback": args.feedback, "window": [lo, hi], "runs": runs}
+        out = {
+            "camera_m": camera,
+            "seed": args.seed,
+            "feedback": args.feedback,
+            "dof": args.dof,
+            "window": [lo, hi],
+            "runs": runs,
+        }
         WriteAtomically(args.json, (json.dumps(out) + "\n").encode())
 
 

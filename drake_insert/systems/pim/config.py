@@ -58,6 +58,10 @@ class PimConfig:
     prior_pseudo_tasks: float = 10.0
     sigma_floor_m: float = 0.00002
     sigma_ceiling_m: float = 0.001
+    # The board error's prior: 0 for the Gaussian N(0, Σ²); > 2 for a bivariate Student t of
+    # that many degrees of freedom with scale Σ (heavy tails, for a camera worse than Σ;
+    # the online update then estimates the scale from the variance, Σ² = var (dof - 2) / dof).
+    board_error_dof: float = 0.0
 
     def __post_init__(self) -> None:
         self.Validate()
@@ -103,6 +107,12 @@ class PimConfig:
 
         Check(self.feedback in ("binary", "contact"), f"{path}.feedback", self.feedback, "binary or contact")
         Check(self.prior_update in ("none", "online"), f"{path}.prior_update", self.prior_update, "none or online")
+        Check(
+            self.board_error_dof == 0 or 2 < self.board_error_dof <= 1000,
+            f"{path}.board_error_dof",
+            self.board_error_dof,
+            "0 (Gaussian) or in (2, 1000] (Student t)",
+        )
         Check(self.prior_pseudo_tasks > 0, f"{path}.prior_pseudo_tasks", self.prior_pseudo_tasks, "> 0")
         Check(
             0 < self.sigma_floor_m <= self.sigma_ceiling_m,

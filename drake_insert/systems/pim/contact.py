@@ -343,7 +343,7 @@ class ContactPosterior(TolerancePosterior):
         angle = rng.uniform(0.0, 2.0 * np.pi, n)
         c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
         d = np.stack([c * d[..., 0] - s * d[..., 1], s * d[..., 0] + c * d[..., 1]], axis=-1)
-        return rng.standard_normal((n, 2)) * self.model.sigma_xy_m, d
+        return self.model.sample_board_error(n, rng), d
 
     def condition_contact(
         self, failed_xy_m: np.ndarray, observations: list[ContactObservation | None], rng: np.random.Generator

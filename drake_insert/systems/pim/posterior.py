@@ -34,15 +34,17 @@ from drake_insert.systems.pim.config import PimConfig
 @dataclass
 class ToleranceModel:
     """PIM's generative model of one task: board error e ~ N(0, diag(sigma²)) (the true
-    nominal pose about the perceived one) and pin offsets d ~ DefectModel. delta_m is one
-    tolerance, or (num_pins,) per-pin tolerances delta_k; bendable (num_pins,) marks the
-    pins the defect model bends (None: all)."""
+    nominal pose about the perceived one), or with dof > 0 a bivariate Student t of dof
+    degrees of freedom and scale sigma (heavy tails: a camera worse than sigma), and pin
+    offsets d ~ DefectModel. delta_m is one tolerance, or (num_pins,) per-pin tolerances
+    delta_k; bendable (num_pins,) marks the pins the defect model bends (None: all)."""
 
     delta_m: float | np.ndarray
     sigma_xy_m: np.ndarray  # (2,)
     defects: DefectModel
     num_pins: int
     bendable: np.ndarray | None = None
+    dof: float = 0.0  # 0: Gaussian board error; > 0: Student t with these degrees of freedom
 
     @property
     def exchangeable(self) -> bool:
@@ -52,9 +54,16 @@ class ToleranceModel:
 
     def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """n prior samples: board errors e (n, 2) and pin offsets d (n, num_pins, 2)."""
-        board_error_m = rng.standard_normal((n, 2)) * self.sigma_xy_m
+        board_error_m = self.sample_board_error(n, rng)
         d = self.defects.sample_pin_offsets_m(self.num_pins, rng, size=n)
         return board_error_m, d if self.bendable is None else d * self.bendable[:, None]
+
+    def sample_board_error(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """n board errors (n, 2) from the prior: Gaussian, or a Gaussian over sqrt(chi²_dof / dof)."""
+        board_error_m: np.ndarray = rng.standard_normal((n, 2)) * self.sigma_xy_m
+        if self.dof > 0:
+            board_error_m /= np.sqrt(rng.chisquare(self.dof, n) / self.dof)[:, None]
+        return board_error_m
 
     def delta2_per_pin(self, num_pins: int, dtype: np.dtype[np.floating[Any]]) -> np.ndarray:
         """(num_pins,) delta_k² of the first num_pins pins, in dtype."""
@@ -67,7 +76,10 @@ class ToleranceModel:
         """Unnormalized log prior density of board errors (n, 2); axes with sigma 0 are
         held at 0 by every move, so they are left out."""
         scale = np.where(self.sigma_xy_m > 0, self.sigma_xy_m, 1.0)
-        return cast(np.ndarray, -0.5 * np.sum((board_error_m / scale) ** 2, axis=-1))
+        q = np.sum((board_error_m / scale) ** 2, axis=-1)
+        if self.dof > 0:
+            return cast(np.ndarray, -0.5 * (self.dof + 2.0) * np.log1p(q / self.dof))
+        return cast(np.ndarray, -0.5 * q)
 
     def feasible(self, xy_m: np.ndarray, tip_offsets_m: np.ndarray) -> np.ndarray:
         """(M, N): whether each pose xy (M, 2) succeeds for each sample with tip offsets c
@@ -133,7 +145,14 @@ class TolerancePosterior:
         delta = pin_tolerances_m(component, board)
         uniform = UniformTolerance(delta)
         bendable = component.bendable() if component.pegs else None
-        model = ToleranceModel(delta if uniform is None else uniform, config.sigma_xy_m, defects, component.num_pins, bendable)
+        model = ToleranceModel(
+            delta if uniform is None else uniform,
+            config.sigma_xy_m,
+            defects,
+            component.num_pins,
+            bendable,
+            dof=config.board_error_dof,
+        )
         return cls(
             model=model,
             num_samples=int(config.num_samples),

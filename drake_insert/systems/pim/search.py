@@ -63,13 +63,16 @@ class _PosteriorPolicy(abc.ABC):
     def report_success(self, xy_m: np.ndarray) -> None:
         """The task inserted at xy. With prior_update "online", Σ (for the next tasks) is
         re-estimated: the inserted pose is within δ of the task's board error, so per axis
-        Σ² = (n0 Σ0² + Σ_i x_i²) / (n0 + n), clipped to [floor, ceiling]."""
+        Σ² = (n0 Σ0² + Σ_i x_i²) / (n0 + n), clipped to [floor, ceiling] (for a Student t
+        prior the same on its variance, dof / (dof - 2) Σ²)."""
         if self.config.prior_update != "online":
             return
         self._inserted_xy_m.append(np.asarray(xy_m, float).reshape(2).copy())
         n0, n = self.config.prior_pseudo_tasks, len(self._inserted_xy_m)
         mean_square = np.sum(np.square(self._inserted_xy_m), axis=0)
-        sigma2 = (n0 * self.config.sigma_xy_m**2 + mean_square) / (n0 + n)
+        dof = self.config.board_error_dof
+        to_var = dof / (dof - 2.0) if dof > 0 else 1.0  # a Student t's variance over its scale²
+        sigma2 = (n0 * to_var * self.config.sigma_xy_m**2 + mean_square) / (n0 + n) / to_var
         sigma = np.clip(np.sqrt(sigma2), self.config.sigma_floor_m, self.config.sigma_ceiling_m)
         self.posterior.model.sigma_xy_m = sigma
         self.posterior.move_step_m = self.config.move_step_per_sigma * sigma

@@ -99,6 +99,79 @@ def test_rewards_are_eq6s_terms_per_step():
         env.step(_Act())
 
 
+NOISELESS = ["pim.contact.force_noise_N=0", "pim.contact.torque_noise_Nm=0"]
+
+
+def test_a_failure_is_observed_with_its_wrench_and_centre_of_pressure():
+    """The geometric simulator's contact observation: the contact force on the touching
+    tips, their load-weighted centre of pressure, masked alike with the failure rows."""
+    env = AttemptEnv(overrides=NOISELESS)
+    force_N = env.scenario.pim.contact.contact_force_N
+    pins_m = env.scenario.component.nominal_pin_xy_m()
+    # One pin bent 0.3 mm in +x, the others straight and the board where it was seen: at
+    # the nominal pose only that pin lands on the board, so the CoP is its tip.
+    bent = np.zeros((N_PINS, 2))
+    bent[2] = [0.0003, 0.0]
+    env.reset(options={"task": _Clean(bent)})
+    observation, *_ = env.step(_Act())
+    assert observation["contact_mask"].tolist() == observation["failed_mask"].tolist() == [1] + [0] * 19
+    np.testing.assert_allclose(observation["contact_cop_m"][0], pins_m[2] + bent[2], atol=1e-12)
+    assert observation["contact_normal_force_N"][0] == pytest.approx(force_N)
+    np.testing.assert_allclose(observation["contact_wrench_G"][0, :3], [0.0, 0.0, -force_N], atol=1e-12)  # z_G is down
+    assert observation["contact_readings"][0] == 28  # 28 ms at 1 kHz
+    # The board 0.3 mm off: every pin touches, the CoP is inside the pin grid and the second
+    # failure fills the second row.
+    env.reset(options={"task": _Clean(board_error_m=(0.0003, 0.0))})
+    env.step(_Act())
+    observation, *_ = env.step(_Act(-0.0003, 0.0))
+    assert observation["contact_mask"].tolist()[:3] == [1, 1, 0]
+    for k in range(2):
+        cop = observation["contact_cop_m"][k]
+        assert np.all(cop >= pins_m.min(axis=0) - 1e-9) and np.all(cop <= pins_m.max(axis=0) + 1e-9)
+        assert observation["contact_normal_force_N"][k] == pytest.approx(force_N)
+    # With the sensor's noise the same seed gives the same wrenches, another seed others.
+    noisy = AttemptEnv()
+    wrenches = []
+    for seed in (4, 4, 5):
+        noisy.reset(seed=seed, options={"task": _Clean(bent)})
+        wrenches.append(noisy.step(_Act())[0]["contact_wrench_G"][0])
+    np.testing.assert_array_equal(wrenches[0], wrenches[1])
+    assert not np.array_equal(wrenches[0], wrenches[2])
+    assert np.abs(wrenches[0][2] + force_N) < 0.1  # the averaged noise: 1/16 N / sqrt(28) per axis
+
+
+def test_the_vector_envs_wrenches_are_the_simulators():
+    """AttemptVectorEnv's batched wrench and CoP are contact_observation's, row by row."""
+    from drake_insert.cell.contact_observation import CentreOfPressure, SimulateWrench
+    from drake_insert.gym.attempt import CentresOfPressure, SimulateWrenches
+
+    scenario = LoadScenario(overrides=NOISELESS)
+    model = drake_insert.gym.attempt.TaskWrenchModel.FromComponent(
+        scenario.pim.contact, scenario.component, np.full(N_PINS, DELTA_M)
+    )
+    rng = np.random.default_rng(0)
+    offsets = rng.normal(0.0, 0.0002, (6, N_PINS, 2))
+    errors = rng.normal(0.0, 0.0003, (6, 2))
+    xy = np.full((6, 2), 0.0004)  # 0.4 mm off: a failure for every task
+    got = SimulateWrenches(model, offsets, offsets - errors[:, None, :], xy, rng)
+    cops, fzs = CentresOfPressure(got, model.lever_arm_m)
+    for i in range(6):
+        want = SimulateWrench(
+            model.config, model.nominal_pin_xy_m, offsets[i], errors[i], xy[i], model.delta_m, model.lever_arm_m, rng
+        )
+        np.testing.assert_allclose(got[i], want, atol=1e-12)
+        cop, fz = CentreOfPressure(want, model.lever_arm_m)
+        np.testing.assert_allclose(cops[i], cop, atol=1e-12)
+        assert fzs[i] == pytest.approx(fz)
+    envs = gym.make_vec(drake_insert.gym.ATTEMPT_ID, num_envs=3, vectorization_mode="vector_entry_point")
+    envs.reset(seed=0)
+    observations, *_ = envs.step({"offset_m": np.full((3, 2), 0.0015), "give_up": np.zeros(3, dtype=np.int64)})
+    assert (
+        observations["contact_mask"][:, 0].tolist() == [1, 1, 1] and observations["contact_readings"][:, 0].tolist() == [28] * 3
+    )
+    assert np.all(np.abs(observations["contact_normal_force_N"][:, 0] - 1.9) < 0.1)
+
+
 def test_options_change_the_part_and_the_regime():
     env = AttemptEnv()
     observation, _ = env.reset(seed=1, options={"overrides": ["board.hole_diameter_m=0.0012", "defects.p_bend=1.0"]})
@@ -176,14 +249,24 @@ def _Metrics(rows, insertable):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "num_tasks"), [("pim", 50), ("random", 50), ("spiral", 50), ("greedy", 4)])
-def test_the_baselines_through_the_env_give_pim_benchs_numbers(name, num_tasks):
-    """The same tasks and policy seeds as pim-bench (greedy, the slow reference at ~2 s a
-    task, on 4 of them). Eq. (6) without t_comp: the environment does not time the agent."""
-    # The environments observe pass/fail only (no wrench), so PIM runs with binary feedback.
-    scenario = LoadScenario(overrides=["pim.feedback=binary"])
+@pytest.mark.parametrize(
+    ("name", "feedback", "num_tasks"),
+    [
+        ("pim", "contact", 50),
+        ("pim", "binary", 50),
+        ("random", "contact", 50),
+        ("spiral", "contact", 50),
+        ("greedy", "binary", 4),
+    ],
+)
+def test_the_baselines_through_the_env_give_pim_benchs_numbers(name, feedback, num_tasks):
+    """The same tasks, policy seeds and simulated wrenches as pim-bench (greedy, the slow
+    reference at ~2 s a task, on 4 of them); PIM with contact feedback conditions on the
+    observation's wrenches, with binary feedback on pass/fail alone. Eq. (6) without
+    t_comp: the environment does not time the agent."""
+    scenario = LoadScenario(overrides=[f"pim.feedback={feedback}"])
     bench = RunPimBench(scenario, [name], num_tasks, 0, scenario.pim, progress=False)[name]
-    env = gym.make(drake_insert.gym.ATTEMPT_ID)
+    env = gym.make(drake_insert.gym.ATTEMPT_ID, scenario=scenario)
     rows = RunBenchmarkThroughEnv(env, MakePolicy(name, scenario, scenario.pim), scenario, num_tasks, 0)
     from drake_insert.episode.tasks import SampleTasks
 
@@ -199,8 +282,9 @@ def test_the_baselines_through_the_env_give_pim_benchs_numbers(name, num_tasks):
 def test_insert_env_with_pim_as_the_agent_is_run_episode(tmp_path):
     """The agent acts where PIM acts: PIM driven through the environment gives the episode
     RunEpisode simulates with PIM inside, to the bit."""
-    # The agent sees no wrench, so the PIM inside RunEpisode runs with binary feedback too.
-    scenario = LoadScenario(FAST_SCENARIO, ["pim.feedback=binary"])
+    # Contact PIM on both sides: the agent's observation carries SIA's averaged wrenches.
+    scenario = LoadScenario(FAST_SCENARIO)
+    assert scenario.pim.feedback == "contact"
     reference = RunEpisode(scenario, seed=3).report
     env = gym.make(drake_insert.gym.INSERT_ID)
     agent = PolicyAgent(MakePolicy("pim", scenario, scenario.pim))
@@ -219,6 +303,9 @@ def test_insert_env_with_pim_as_the_agent_is_run_episode(tmp_path):
         assert report[key] == reference[key], key
     assert int(observation["failed_mask"].sum()) == reference["attempts"] - 1
     np.testing.assert_allclose(observation["failed_offsets_m"][: reference["attempts"] - 1], reference["attempted_xy_m"][:-1])
+    contacts = observation["contact_mask"].astype(bool)
+    assert contacts.any() and np.all(contacts <= observation["failed_mask"].astype(bool))
+    assert np.all(observation["contact_normal_force_N"][contacts] > 0.5)  # the pins pressed on the board
     summary = SummarizeLog(tmp_path / "insert.mcap")  # the episode's log, closed with its report
     assert summary["complete"] and summary["peak_contact_force_N"] == reference["max_contact_force_N"]
 

@@ -6,12 +6,15 @@ from typing import Any
 import numpy as np
 
 from drake_insert.episode.tasks import SampleTasks
+from drake_insert.gym.spaces import ObservedWrench
 from drake_insert.systems.pim.api import AdaptationPolicy
 
 
 class PolicyAgent:
     """Acts with an AdaptationPolicy: each new failure in the observation goes to
-    report_failure, then propose() is the action (its give-up flag included)."""
+    report_failure with its contact observation (the averaged wrench, when the observation
+    has one; PIM with contact feedback conditions on it, the baselines ignore it), then
+    propose() is the action (its give-up flag included)."""
 
     def __init__(self, policy: AdaptationPolicy):
         self.policy = policy
@@ -24,20 +27,21 @@ class PolicyAgent:
     def act(self, observation: dict) -> dict[str, Any]:
         failures = int(observation["failed_mask"].sum())
         for k in range(self._seen, failures):
-            self.policy.report_failure(np.array(observation["failed_offsets_m"][k]))
+            self.policy.report_failure(np.array(observation["failed_offsets_m"][k]), ObservedWrench(observation, k))
         self._seen = failures
         proposal = self.policy.propose()
         return {"offset_m": np.asarray(proposal.xy_m, dtype=np.float64), "give_up": int(proposal.uninsertable)}
 
 
 def RunBenchmarkThroughEnv(env, policy: AdaptationPolicy, scenario, num_tasks: int, seed: int) -> list[dict]:
-    """pim-bench's tasks (SampleTasks(scenario, num_tasks, seed)) and policy seeds, played
-    through the environment: [{success, attempts, gave_up, return}] per task."""
+    """pim-bench's tasks (SampleTasks(scenario, num_tasks, seed)), policy seeds and sensor
+    noise streams, played through the environment: [{success, attempts, gave_up, return}]
+    per task."""
     tasks = SampleTasks(scenario, num_tasks, seed)
     task_seeds = [int(np.random.SeedSequence([seed, i]).generate_state(1)[0]) for i in range(num_tasks)]
     agent, rows = PolicyAgent(policy), []
     for task, task_seed in zip(tasks, task_seeds, strict=True):
-        observation, info = env.reset(options={"task": task})
+        observation, info = env.reset(options={"task": task, "noise_seed": task_seed})
         agent.reset(task_seed)
         total, done = 0.0, False
         while not done:

@@ -9,8 +9,15 @@ attempts) or on a false give-up (the task was insertable); PIM's computation tim
 third term, is the agent's own and not the environment's. The episode ends on success,
 give-up or the last failed attempt (terminated: the budget is part of the task).
 
-reset(seed=...) draws the task from the environment's generator (the same seed, the same
-task); options={"task": Task} sets it instead (pim-bench's tasks), and
+Each failed attempt comes with its contact observation, the averaged tared wrench the
+geometric simulator produces for it (episode/tasks.TaskWrenchModel: the touching pins
+share the contact force, plus the F/T sensor's averaged noise), and its centre of
+pressure (spaces.py): the observation PIM's contact feedback conditions on.
+
+reset(seed=...) draws the task and the sensor noise from the environment's generator (the
+same seed, the same task and wrenches); options={"task": Task} sets the task instead
+(pim-bench's tasks) and options={"noise_seed": s} the noise (pim-bench's stream for the
+policy seed s, so the wrenches are pim-bench's too), and
 options={"overrides": ["defects.p_bend=0.5", ...]} changes the part or the regime for the
 episode (any scenario field: component.*, board.*, defects.*, perception.*).
 
@@ -27,10 +34,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from pydrake.common.yaml import yaml_dump_typed
 
-from drake_insert.cell.components import sample_instance, tolerance_m
+from drake_insert.cell.components import pin_tolerances_m, sample_instance
+from drake_insert.cell.contact_observation import LoadWeights, TouchingPins, WindowReadings
 from drake_insert.episode.rewards import FAILURE_PENALTY, TRIAL_WEIGHT
-from drake_insert.episode.tasks import Task
-from drake_insert.gym.spaces import ActionSpace, CheckAction, Observation, ObservationSpace
+from drake_insert.episode.tasks import Task, TaskWrenchModel
+from drake_insert.gym.spaces import ActionSpace, CheckAction, ClipCop, ClipWrench, FailureHistory, ObservationSpace
 from drake_insert.scenario import DEFAULT_SCENARIO, ApplyOverride, LoadScenario, Scenario, ScenarioFromDict
 
 DEFAULT_MAX_OFFSET_M = 0.002  # action bound: 10 tolerances, 20 sigmas of the camera
@@ -76,6 +84,11 @@ class AttemptEnv(gymnasium.Env):
         self._done = True
 
     @property
+    def scenario(self) -> Scenario:
+        """The scenario of the environment (before an episode's overrides)."""
+        return self._base
+
+    @property
     def task(self) -> Task | None:
         return self._task
 
@@ -89,16 +102,18 @@ class AttemptEnv(gymnasium.Env):
             self._task = options["task"]
         else:
             self._task = Task.FromInstance(sample_instance(s.component, s.defects, s.perception, s.instance, self.np_random))
-        self._delta_m = tolerance_m(s.component, s.board)
+        self._delta_m = pin_tolerances_m(s.component, s.board)  # (num_pins,), as pim-bench
+        self._wrench_model = TaskWrenchModel.FromComponent(s.pim.contact, s.component, self._delta_m)
+        # RunTask's noise stream for a policy seed, or the environment's generator.
+        self._noise = np.random.default_rng([int(options["noise_seed"]), 1]) if "noise_seed" in options else self.np_random
         self._tips_m = self._task.pin_offsets_m - self._task.board_error_m  # tip k lands at xy + tips[k]
-        self._failed = np.zeros((self.max_attempts, 2))
-        self._mask = np.zeros(self.max_attempts, dtype=np.int8)
+        self._history = FailureHistory(self.max_attempts, float(np.min(self._delta_m)), self._wrench_model.lever_arm_m)
         self._attempts = 0
         self._done = False
         return self._observation(), {"attempts": 0}
 
     def _observation(self) -> dict:
-        return Observation(self._failed, self._mask, self._delta_m)
+        return self._history.observation()
 
     def step(self, action):
         if self._done:
@@ -114,8 +129,11 @@ class AttemptEnv(gymnasium.Env):
         success = bool(np.all(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= self._delta_m * self._delta_m))
         reward = -TRIAL_WEIGHT
         if not success:
-            self._failed[self._attempts - 1] = offset
-            self._mask[self._attempts - 1] = 1
+            wrench = self._wrench_model.wrench(self._task, offset, self._noise)
+            if wrench is None:
+                self._history.add(offset)
+            else:
+                self._history.add(offset, wrench.wrench_G, wrench.readings(self._wrench_model.config))
             if self._attempts == self.max_attempts:
                 reward -= FAILURE_PENALTY
         self._done = success or self._attempts == self.max_attempts
@@ -123,10 +141,44 @@ class AttemptEnv(gymnasium.Env):
         return self._observation(), reward, self._done, False, info
 
 
+def CentresOfPressure(wrench_G: np.ndarray, lever_arm: float) -> tuple[np.ndarray, np.ndarray]:
+    """contact_observation.CentreOfPressure on (m, 6) wrenches: CoPs (m, 2) in S and normal
+    forces f_Sz (m,) (S = G turned by pi about x, at the lever arm along the tool axis)."""
+    f, tau = wrench_G[:, :3], wrench_G[:, 3:]
+    tau_S_x = tau[:, 0] + lever_arm * f[:, 1]
+    tau_S_y = -(tau[:, 1] - lever_arm * f[:, 0])
+    fz = -f[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cop = np.column_stack([-tau_S_y / fz, tau_S_x / fz])
+    return cop, fz
+
+
+def SimulateWrenches(
+    model: TaskWrenchModel, pin_offsets_m: np.ndarray, tips_m: np.ndarray, xy_m: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    """contact_observation.SimulateWrench on m failed attempts at once: pin offsets d and tip
+    offsets d - e (m, K, 2), offsets xy (m, 2); the averaged wrenches (m, 6) in G (every
+    attempt must touch: a failure). The touching tips share the contact force with the
+    model's load weights, a force f_k down S's z at (x_k, y_k) is (0, 0, -f_k) in G with the
+    moment f_k (y_k, x_k, 0), and the sensor's noise averages over the window's readings."""
+    config = model.config
+    touching = TouchingPins(tips_m, xy_m, model.delta_m)
+    pin_xy_S = model.nominal_pin_xy_m + pin_offsets_m
+    f = config.contact_force_N * LoadWeights(config, pin_xy_S, touching)
+    wrench = np.zeros((len(xy_m), 6))
+    wrench[:, 2] = -f.sum(axis=-1)
+    wrench[:, 3] = np.sum(f * pin_xy_S[..., 1], axis=-1)
+    wrench[:, 4] = np.sum(f * pin_xy_S[..., 0], axis=-1)
+    scale = 1.0 / np.sqrt(WindowReadings(config))
+    noise: np.ndarray = rng.standard_normal((len(xy_m), 6)) * np.repeat([config.force_noise_N, config.torque_noise_Nm], 3) * scale
+    return wrench + noise
+
+
 class AttemptVectorEnv(VectorEnv):
     """num_envs tasks stepped together in numpy; resets the ended ones on the next step
-    (Gymnasium's next-step autoreset). Tasks are drawn in batches from the environment's
-    generator, so a seed reproduces them (but not AttemptEnv's sequence of tasks)."""
+    (Gymnasium's next-step autoreset). Tasks and sensor noise are drawn in batches from
+    the environment's generator, so a seed reproduces them (but not AttemptEnv's sequence
+    of tasks)."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012 (Gymnasium's convention)
 
@@ -146,12 +198,18 @@ class AttemptVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         s = self._scenario
-        self._delta_m = tolerance_m(s.component, s.board)
+        self._delta_m = pin_tolerances_m(s.component, s.board)
+        self._wrench_model = TaskWrenchModel.FromComponent(s.pim.contact, s.component, self._delta_m)
+        self._readings = WindowReadings(s.pim.contact)
         self._num_pins = s.component.num_pins
-        n, k = num_envs, max_attempts
-        self._tips_m = np.zeros((n, self._num_pins, 2))
+        n, k, p = num_envs, max_attempts, self._num_pins
+        self._offsets_m = np.zeros((n, p, 2))
+        self._tips_m = np.zeros((n, p, 2))
         self._failed = np.zeros((n, k, 2))
         self._mask = np.zeros((n, k), dtype=np.int8)
+        self._wrench_G = np.zeros((n, k, 6))
+        self._cop_m = np.zeros((n, k, 2))
+        self._normal_force_N = np.zeros((n, k))
         self._attempts = np.zeros(n, dtype=np.int64)
         self._ended = np.zeros(n, dtype=bool)
         self._rng = np.random.default_rng()
@@ -177,9 +235,10 @@ class AttemptVectorEnv(VectorEnv):
         else:
             error = np.zeros((m, 2))
         # Task.FromInstance: board error = -perception error; tips d_k - e = d_k + perception error.
+        self._offsets_m[which] = offsets
         self._tips_m[which] = offsets + error[:, None, :]
-        self._failed[which] = 0.0
-        self._mask[which] = 0
+        for history in (self._failed, self._mask, self._wrench_G, self._cop_m, self._normal_force_N):
+            history[which] = 0
         self._attempts[which] = 0
         self._ended[which] = False
 
@@ -187,7 +246,12 @@ class AttemptVectorEnv(VectorEnv):
         return {
             "failed_offsets_m": self._failed.copy(),
             "failed_mask": self._mask.copy(),
-            "tolerance_m": np.full((self.num_envs, 1), self._delta_m),
+            "contact_mask": self._mask.copy(),  # every failure here has its wrench
+            "contact_wrench_G": self._wrench_G.copy(),
+            "contact_readings": self._mask.astype(np.int64) * self._readings,
+            "contact_cop_m": self._cop_m.copy(),
+            "contact_normal_force_N": self._normal_force_N.copy(),
+            "tolerance_m": np.full((self.num_envs, 1), float(np.min(self._delta_m))),
         }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -223,14 +287,21 @@ class AttemptVectorEnv(VectorEnv):
         self._attempts += trying
         failed = trying & ~inside
         rows = np.flatnonzero(failed)
-        self._failed[rows, self._attempts[rows] - 1] = offsets[rows]
-        self._mask[rows, self._attempts[rows] - 1] = 1
+        if len(rows):
+            k = self._attempts[rows] - 1
+            self._failed[rows, k] = offsets[rows]
+            self._mask[rows, k] = 1
+            wrench = ClipWrench(
+                SimulateWrenches(self._wrench_model, self._offsets_m[rows], self._tips_m[rows], offsets[rows], self._rng)
+            )
+            cop, fz = CentresOfPressure(wrench, self._wrench_model.lever_arm_m)
+            self._wrench_G[rows, k] = wrench
+            self._cop_m[rows, k], self._normal_force_N[rows, k] = ClipCop(cop), fz
         exhausted = failed & (self._attempts == self.max_attempts)
         rewards -= FAILURE_PENALTY * exhausted
         if np.any(giving_up):
             for i in np.flatnonzero(giving_up):
-                tips = self._tips_m[i]
-                task = Task(tips, np.zeros(2))  # tips relative to the true holes
+                task = Task(self._tips_m[i], np.zeros(2))  # tips relative to the true holes
                 if task.insertable(self._delta_m):
                     rewards[i] -= FAILURE_PENALTY
         terminated = success | giving_up | exhausted

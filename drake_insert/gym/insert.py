@@ -3,7 +3,8 @@ with the agent in PIM's place.
 
 The agent acts where PIM acts: at the start of the episode and after each failed attempt
 (SIA detected a collision and lifts), it gives the next insertion offset or gives up (the
-spaces of spaces.py, the observation as in Attempt-v0). Between decisions the same
+spaces of spaces.py, the observation as in Attempt-v0, each failure with the tared wrench
+SIA averaged before the lift, the one the diagram's PIM conditions on). Between decisions the same
 Simulator as RunEpisode's runs the diagram: a step advances it to the next decision or to
 the episode's end. Reward: eq. (5) of the episode (RunEpisode's report["reward"]) on the
 last step, 0 before; terminated when SIA ended the episode and the arm is at rest,
@@ -26,10 +27,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
 from drake_insert.cell.components import tolerance_m
-from drake_insert.cell.contact_observation import AveragedWrench
+from drake_insert.cell.contact_observation import AveragedWrench, lever_arm_m
 from drake_insert.episode.run import BuildInsertionDiagram, EpisodeEnded, InsertionDiagram, MakeRecorder, ReportEpisode
 from drake_insert.gym.attempt import DEFAULT_MAX_OFFSET_M, _LoadScenario
-from drake_insert.gym.spaces import ActionSpace, CheckAction, Observation, ObservationSpace
+from drake_insert.gym.spaces import ActionSpace, CheckAction, FailureHistory, ObservationSpace
 from drake_insert.scenario import FAST_SCENARIO, Scenario
 from drake_insert.systems.mcap_logger import McapRecorder
 from drake_insert.systems.pim.api import Proposal
@@ -81,6 +82,8 @@ class InsertEnv(gymnasium.Env):
         self.action_space = ActionSpace(max_offset_m)
         self.observation_space = ObservationSpace(self.max_attempts, max_offset_m)
         self._delta_m = tolerance_m(self._scenario.component, self._scenario.board)
+        component = self._scenario.component
+        self._lever_arm_m = lever_arm_m(component.pin_length_m, component.body_size_m[2])
         self._built: InsertionDiagram | None = None
         self._recorder: McapRecorder | None = None
 
@@ -107,10 +110,12 @@ class InsertEnv(gymnasium.Env):
         self._answered = 0  # failures the agent has answered
 
         def decision_pending() -> bool:
-            """SIA reported a failure the agent has not answered (and may try again)."""
+            """SIA reported a failure the agent has not answered (and may try again), with its
+            wrench averaged (complete: the policy system waits for the same)."""
             if episode.Eval(sia_context).outcome != "running":
                 return False
-            return self._answered < failed_attempt.Eval(sia_context).failures < self.max_attempts
+            failed = failed_attempt.Eval(sia_context)
+            return failed.complete and self._answered < failed.failures < self.max_attempts
 
         def monitor(root_context):
             if self._recorder is not None:
@@ -121,15 +126,14 @@ class InsertEnv(gymnasium.Env):
 
         self._decision_pending = decision_pending
         self._simulator.set_monitor(monitor)
-        self._failed = np.zeros((self.max_attempts, 2))
-        self._mask = np.zeros(self.max_attempts, dtype=np.int8)
+        self._history = FailureHistory(self.max_attempts, self._delta_m, self._lever_arm_m)
         self._started = False
         self._done = False
         self._wall_s = 0.0
         return self._observation(), {"episode_seed": episode_seed}
 
     def _observation(self) -> dict:
-        return Observation(self._failed, self._mask, self._delta_m)
+        return self._history.observation()
 
     def step(self, action):
         if self._built is None or self._done:
@@ -146,8 +150,11 @@ class InsertEnv(gymnasium.Env):
         self._wall_s += time.perf_counter() - start
         failures = self._built.sia.GetOutputPort("failed_attempt").Eval(self._built.sia.GetMyContextFromRoot(self._context))
         if self._decision_pending():
-            k = failures.failures - 1
-            self._failed[k], self._mask[k] = np.asarray(failures.xy_m, float), 1
+            wrench = failures.averaged_wrench()
+            if wrench is None:
+                self._history.add(np.asarray(failures.xy_m, float))
+            else:  # the readings as PIM counts them (AveragedWrench.readings, the scenario's sensor)
+                self._history.add(np.asarray(failures.xy_m, float), wrench.wrench_G, wrench.readings(self._scenario.pim.contact))
             return self._observation(), 0.0, False, False, {"failures": failures.failures, "sim_time_s": self._context.get_time()}
         self._done = True
         result = ReportEpisode(self._scenario, self._built, self._context, self._wall_s)

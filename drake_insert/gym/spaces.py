@@ -2,12 +2,24 @@
 
 Action: the next insertion offset from the perceived nominal pose, and a give-up flag
   {"offset_m": Box(-L, L, (2,)), "give_up": Discrete(2)}   (give_up = 1: "no pose will fit")
-Observation: the failed attempts so far, padded to max_attempts, and the part's tolerance
-  {"failed_offsets_m": Box(-L, L, (max_attempts, 2)), "failed_mask": MultiBinary(max_attempts),
-   "tolerance_m": Box(0, MAX_TOLERANCE_M, (1,))}
-Row k of failed_offsets_m is the k-th failed offset when failed_mask[k] = 1, zeros after.
-A per-failure contact observation (the wrench when SIA detected the collision) goes in as
-one more key of the same rows, "failed_contacts" (max_attempts, n), masked alike.
+Observation: the failed attempts so far, padded to max_attempts, their contact
+observations, and the part's tolerance. Row k of every failed_* / contact_* array is the
+k-th failure when failed_mask[k] = 1, zeros after; its contact rows are real when also
+contact_mask[k] = 1 (a wrench was measured; Attempt-v0 always has one, Insert-v0 when SIA
+averaged F/T readings before the lift):
+  failed_offsets_m (K, 2)       the failed offset, m
+  failed_mask (K,)              MultiBinary
+  contact_mask (K,)             MultiBinary
+  contact_wrench_G (K, 6)       the averaged tared wrench [f; tau] in the sensor frame G, N and N·m
+  contact_readings (K,)         how many sensor readings were averaged (sets the noise)
+  contact_cop_m (K, 2)          its centre of pressure in the socket frame S, m
+  contact_normal_force_N (K,)   and the normal force it was read at, N
+  tolerance_m (1,)              the part's radial tolerance
+The CoP and normal force are the wrench's (cell.contact_observation.CentreOfPressure, with
+the part's lever arm), given for agents that learn; PIM conditions on the wrench itself.
+The bounds are finite (a learner normalizes by them): the wrench is clipped to
+±MAX_FORCE_N and ±MAX_TORQUE_NM (beyond a wrist sensor's range; SIA stops far below) and
+the CoP to ±MAX_COP_M (a CoP that far out, from a near-zero normal force, says nothing).
 """
 
 import math
@@ -16,9 +28,15 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from drake_insert.cell.contact_observation import AveragedWrench, CentreOfPressure
 from drake_insert.common.validation import Check
 
 MAX_TOLERANCE_M = 0.01  # observation bound of the radial tolerance (the paper part: 0.2 mm)
+MAX_READINGS = 2**31 - 1
+MAX_FORCE_N = 1000.0
+MAX_TORQUE_NM = 100.0
+MAX_COP_M = 0.1
+_WRENCH_BOUND = np.repeat([MAX_FORCE_N, MAX_TORQUE_NM], 3)
 
 
 def ActionSpace(max_offset_m: float) -> spaces.Dict:
@@ -31,23 +49,79 @@ def ActionSpace(max_offset_m: float) -> spaces.Dict:
 
 
 def ObservationSpace(max_attempts: int, max_offset_m: float) -> spaces.Dict:
+    k = max_attempts
     return spaces.Dict(
         {
-            "failed_offsets_m": spaces.Box(-max_offset_m, max_offset_m, (max_attempts, 2), np.float64),
-            "failed_mask": spaces.MultiBinary(max_attempts),
+            "failed_offsets_m": spaces.Box(-max_offset_m, max_offset_m, (k, 2), np.float64),
+            "failed_mask": spaces.MultiBinary(k),
+            "contact_mask": spaces.MultiBinary(k),
+            "contact_wrench_G": spaces.Box(np.tile(-_WRENCH_BOUND, (k, 1)), np.tile(_WRENCH_BOUND, (k, 1)), (k, 6), np.float64),
+            "contact_readings": spaces.Box(0, MAX_READINGS, (k,), np.int64),
+            "contact_cop_m": spaces.Box(-MAX_COP_M, MAX_COP_M, (k, 2), np.float64),
+            "contact_normal_force_N": spaces.Box(-MAX_FORCE_N, MAX_FORCE_N, (k,), np.float64),
             "tolerance_m": spaces.Box(0.0, MAX_TOLERANCE_M, (1,), np.float64),
         }
     )
 
 
-def Observation(failed_offsets_m: np.ndarray, failed_mask: np.ndarray, tolerance_m: float) -> dict[str, np.ndarray]:
-    """An observation of ObservationSpace: copies of the padded failure history and its mask,
-    and the part's tolerance."""
-    return {
-        "failed_offsets_m": failed_offsets_m.copy(),
-        "failed_mask": failed_mask.copy(),
-        "tolerance_m": np.array([tolerance_m]),
-    }
+def ClipWrench(wrench_G: np.ndarray) -> np.ndarray:
+    """A wrench (..., 6) inside the observation's bounds."""
+    clipped: np.ndarray = np.clip(wrench_G, -_WRENCH_BOUND, _WRENCH_BOUND)
+    return clipped
+
+
+def ClipCop(cop_m: np.ndarray) -> np.ndarray:
+    """A CoP (..., 2) inside the observation's bounds (nan, from a zero normal force: 0)."""
+    clipped: np.ndarray = np.clip(np.nan_to_num(cop_m, nan=0.0), -MAX_COP_M, MAX_COP_M)
+    return clipped
+
+
+class FailureHistory:
+    """The padded failure history of one episode, the observation's failed_* and contact_*
+    rows (see the module). lever_arm_m: the part's sensor-to-tip lever arm (for the CoP)."""
+
+    def __init__(self, max_attempts: int, tolerance_m: float, lever_arm_m: float):
+        self.tolerance_m, self.lever_arm_m = tolerance_m, lever_arm_m
+        k = max_attempts
+        self.offsets_m = np.zeros((k, 2))
+        self.mask = np.zeros(k, dtype=np.int8)
+        self.contact_mask = np.zeros(k, dtype=np.int8)
+        self.wrench_G = np.zeros((k, 6))
+        self.readings = np.zeros(k, dtype=np.int64)
+        self.cop_m = np.zeros((k, 2))
+        self.normal_force_N = np.zeros(k)
+        self.count = 0
+
+    def add(self, offset_m: np.ndarray, wrench_G: np.ndarray | None = None, readings: int = 0) -> None:
+        """Appends a failure, with its averaged wrench and readings if one was measured."""
+        k = self.count
+        self.offsets_m[k], self.mask[k] = offset_m, 1
+        if wrench_G is not None and readings > 0:
+            wrench_G = ClipWrench(np.asarray(wrench_G, float))
+            cop, fz = CentreOfPressure(wrench_G, self.lever_arm_m)
+            self.cop_m[k], self.normal_force_N[k] = ClipCop(cop), fz
+            self.contact_mask[k], self.wrench_G[k], self.readings[k] = 1, wrench_G, min(int(readings), MAX_READINGS)
+        self.count += 1
+
+    def observation(self) -> dict[str, np.ndarray]:
+        """An observation of ObservationSpace (copies)."""
+        return {
+            "failed_offsets_m": self.offsets_m.copy(),
+            "failed_mask": self.mask.copy(),
+            "contact_mask": self.contact_mask.copy(),
+            "contact_wrench_G": self.wrench_G.copy(),
+            "contact_readings": self.readings.copy(),
+            "contact_cop_m": self.cop_m.copy(),
+            "contact_normal_force_N": self.normal_force_N.copy(),
+            "tolerance_m": np.array([self.tolerance_m]),
+        }
+
+
+def ObservedWrench(observation: dict[str, np.ndarray], k: int) -> AveragedWrench | None:
+    """The k-th failure's contact observation as PIM takes it (None: pass/fail only)."""
+    if not observation["contact_mask"][k]:
+        return None
+    return AveragedWrench(np.array(observation["contact_wrench_G"][k], float), int(observation["contact_readings"][k]))
 
 
 def CheckAction(action: Any, max_offset_m: float) -> tuple[np.ndarray, bool]:

@@ -370,6 +370,42 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _PimBenchPolicy(text: str) -> str:
+    """An argparse type: a policy name, `all`, or `sb3:PATH` (an existing saved SB3 model)."""
+    from drake_insert.systems.pim.factory import POLICY_NAMES
+
+    if text in (*POLICY_NAMES, "all"):
+        return text
+    if text.startswith("sb3:"):
+        path = Path(text.removeprefix("sb3:"))
+        if path.suffix != ".zip" or not path.is_file():
+            raise argparse.ArgumentTypeError(f"{text!r}: expected sb3:PATH with PATH an existing .zip (a saved SB3 model)")
+        return text
+    raise argparse.ArgumentTypeError(
+        f"{text!r}: expected one of {', '.join(POLICY_NAMES)}, all, or sb3:PATH (a saved SB3 model .zip)"
+    )
+
+
+_PimBenchPolicy.__name__ = "policy"
+
+
+def _Sb3Factories(policies: list[str]) -> dict:
+    """The `sb3:PATH` policies' factories for RunPimBench (stable-baselines3 is the `rl` extra)."""
+    names = [p for p in policies if p.startswith("sb3:")]
+    if not names:
+        return {}
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        raise ScenarioError(f"--policy: {names[0]}: needs stable-baselines3 (pip install -e '.[rl]')") from None
+    from drake_insert.gym.sb3 import Sb3Policy
+
+    def Factory(path: str):
+        return lambda scenario: Sb3Policy(path, scenario)
+
+    return {name: Factory(name.removeprefix("sb3:")) for name in names}
+
+
 def _cmd_pim_bench(args) -> int:
     from drake_insert.experiments.pim_bench import FormatPimBench, RunPimBench
     from drake_insert.parameters import ApplyParams
@@ -377,6 +413,7 @@ def _cmd_pim_bench(args) -> int:
 
     _check_output_path(args.json, "--json")
     policies = list(POLICY_NAMES) if args.policy == "all" else [args.policy]
+    args.factories = _Sb3Factories(policies)
     if args.family:
         return _pim_bench_family(args, policies)
     if args.part == "all":
@@ -384,7 +421,13 @@ def _cmd_pim_bench(args) -> int:
     scenario = ApplyParams(LoadScenario(args.scenario, _part_overrides(args)), _load_params(args.params))
     feedback = args.feedback or scenario.pim.feedback
     results = RunPimBench(
-        scenario, policies, args.tasks, args.seed if args.seed is not None else 0, scenario.pim, feedback=feedback
+        scenario,
+        policies,
+        args.tasks,
+        args.seed if args.seed is not None else 0,
+        scenario.pim,
+        feedback=feedback,
+        factories=args.factories,
     )
     print(FormatPimBench(results))
     if args.json:
@@ -410,7 +453,9 @@ def _pim_bench_family(args, policies: list[str]) -> int:
     out = {}
     seed = args.seed if args.seed is not None else 0
     for name, scenario in scenarios.items():  # every variant loads before any runs
-        out[name] = RunPimBench(scenario, policies, args.tasks, seed, scenario.pim, feedback=args.feedback)
+        out[name] = RunPimBench(
+            scenario, policies, args.tasks, seed, scenario.pim, feedback=args.feedback, factories=args.factories
+        )
     print(FormatPimFamily(out))
     if args.json:
         WriteJsonAtomically(args.json, {"tasks": args.tasks, "seed": seed, "family": args.family, "variants": out})
@@ -428,7 +473,9 @@ def _pim_bench_parts(args, policies: list[str]) -> int:
     out = {}
     for name, scenario in scenarios.items():  # every part loads before any runs
         seed = args.seed if args.seed is not None else 0
-        results = RunPimBench(scenario, policies, args.tasks, seed, scenario.pim, feedback=args.feedback)
+        results = RunPimBench(
+            scenario, policies, args.tasks, seed, scenario.pim, feedback=args.feedback, factories=args.factories
+        )
         out[name] = results
         lines = FormatPimBench({f"{name} {policy}": m for policy, m in results.items()}).splitlines()
         print("\n".join(lines if len(out) == 1 else lines[2:]), flush=True)
@@ -613,7 +660,12 @@ def MakeParser() -> argparse.ArgumentParser:
     pim = sub.add_parser("pim-bench", help="PIM and its baselines on the geometric task simulator")
     _add_scenario_arguments(pim)
     _add_part_argument(pim, allow_all=True)
-    pim.add_argument("--policy", choices=[*POLICY_NAMES, "all"], default="all")
+    pim.add_argument(
+        "--policy",
+        type=_PimBenchPolicy,
+        default="all",
+        help=f"{', '.join(POLICY_NAMES)}, all, or sb3:PATH (a saved Stable-Baselines3 model, the rl extra; docs/GYM.md)",
+    )
     pim.add_argument("--tasks", type=_Integer(1), default=500)
     pim.add_argument("--params", metavar="PARAMS.yaml", help="Table I parameters (e.g. best_params.yaml from learn)")
     pim.add_argument("--json", metavar="OUT.json", help="write the metrics as JSON")

@@ -66,6 +66,28 @@ def test_bad_numbers_are_refused_by_the_parser(capsys, no_work, argv, needle):
     _refused(capsys, argv, needle)
 
 
+def test_a_bad_pim_bench_policy_is_refused_by_the_parser(capsys, no_work, tmp_path):
+    _refused(capsys, ["pim-bench", "--policy", "nope"], "argument --policy: 'nope': expected one of pim, random", "sb3:PATH")
+    _refused(
+        capsys,
+        ["pim-bench", "--policy", "sb3:missing.zip"],
+        "--policy: 'sb3:missing.zip': expected sb3:PATH with PATH an existing .zip",
+    )
+    text = tmp_path / "model.txt"
+    text.write_text("not a model")
+    _refused(capsys, ["pim-bench", "--policy", f"sb3:{text}"], "an existing .zip")
+    _refused(capsys, ["pim-bench", "--policy", f"sb3:{tmp_path}"], "an existing .zip")  # a folder
+
+
+def test_an_sb3_policy_without_stable_baselines3_is_one_line(capsys, no_work, monkeypatch, tmp_path):
+    import sys
+
+    model = tmp_path / "model.zip"
+    model.write_bytes(b"PK")
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import fails as if not installed
+    _refused(capsys, ["pim-bench", "--policy", f"sb3:{model}"], f"--policy: sb3:{model}: needs stable-baselines3", "[rl]")
+
+
 @pytest.mark.parametrize(
     "content, needle",
     [

@@ -331,3 +331,52 @@ def test_insert_env_passes_the_checker_and_refuses_bad_actions():
     _, reward, terminated, _, info = env.step(_Act(give_up=1))
     assert terminated and info["report"]["reason"] == "uninsertable" and info["report"]["attempts"] == 0
     assert reward == info["report"]["reward"] <= -100.0
+
+
+def test_the_flat_wrapper_for_sb3_maps_actions_and_observations():
+    """SB3's spaces on Attempt-v0 (gym/sb3.py, no SB3 needed): a3 > 0 gives up, a[:2]
+    scales to metres, the observation is the padded history with its contact rows."""
+    from drake_insert.gym.sb3 import FlatAttemptEnv
+
+    env = FlatAttemptEnv(AttemptEnv(overrides=NOISELESS), scale_m=0.001)
+    check_env(env)
+    flat, _ = env.reset(options={"task": _Clean(board_error_m=(0.0003, 0.0))})
+    assert flat.shape == (121,) and not flat.any()
+    flat, reward, terminated, _, info = env.step(np.array([-0.1, 0.0, -0.5], np.float32))  # 0.4 mm off: fails
+    assert (reward, terminated, info["attempts"]) == (-0.02, False, 1)
+    assert flat[0] == pytest.approx(-0.1) and flat[40] == 1.0  # offset / scale, then the mask
+    assert flat[100] == pytest.approx(1.0) and flat[-1] == pytest.approx(1 / 20)  # F_n / 1.9 N, attempts / 20
+    _, reward, terminated, _, info = env.step(np.array([0.3, 0.0, -0.5], np.float32))  # the true pose
+    assert terminated and info["success"] and reward == pytest.approx(-0.02)
+    env.reset(options={"task": _Clean()})
+    _, reward, terminated, _, info = env.step(np.array([0.0, 0.0, 0.2], np.float32))  # a (false) give-up
+    assert terminated and info["gave_up"] and reward == pytest.approx(-1.0)
+
+
+@pytest.mark.slow
+def test_a_trained_sb3_model_plays_pim_benchs_tasks(tmp_path):
+    """A few PPO updates, saved and loaded as pim-bench's `sb3:PATH` policy: it plays the
+    benchmark's tasks with the history the environment would have shown it."""
+    pytest.importorskip("stable_baselines3")
+    from drake_insert.gym.sb3 import Sb3Policy, TrainPpo
+
+    scenario = LoadScenario()
+    result = TrainPpo(scenario, tmp_path / "ppo.zip", budget_s=60.0, num_envs=2, max_steps=1024, log=lambda _: None)
+    assert result["steps"] >= 1024 and (tmp_path / "ppo.zip").is_file()
+    bench = RunPimBench(
+        scenario, ["sb3"], 5, 0, scenario.pim, progress=False, factories={"sb3": lambda s: Sb3Policy(tmp_path / "ppo.zip", s)}
+    )["sb3"]
+    assert bench["num_tasks"] == 5 and 0.0 <= bench["success_rate"] <= 1.0
+    # The policy saw pim-bench's failures as the environment's observation rows.
+    policy = Sb3Policy(tmp_path / "ppo.zip", scenario)
+    env = AttemptEnv()
+    observation, _ = env.reset(seed=2)
+    agent = PolicyAgent(policy)
+    agent.reset(0)
+    for _ in range(3):
+        observation, _, terminated, _, _ = env.step(agent.act(observation))
+        if terminated:
+            break
+    history = policy._history.observation()
+    for key in ("failed_offsets_m", "failed_mask", "contact_wrench_G", "contact_cop_m"):
+        np.testing.assert_allclose(history[key], observation[key], err_msg=key)

@@ -10,6 +10,7 @@ a table.
 import dataclasses
 import math
 import sys
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from drake_insert.cell.components import pin_tolerances_m
 from drake_insert.episode.rewards import PimReward
 from drake_insert.episode.tasks import RunTask, SampleTasks, TaskResult, TaskWrenchModel
 from drake_insert.scenario import Scenario
+from drake_insert.systems.pim.api import AdaptationPolicy
 from drake_insert.systems.pim.config import PimConfig
 from drake_insert.systems.pim.factory import MakePolicy
 
@@ -69,9 +71,11 @@ def RunPimBench(
     progress: bool = True,
     max_trials: int = 20,
     feedback: str | None = None,
+    factories: Mapping[str, Callable[[Scenario], AdaptationPolicy]] | None = None,
 ) -> dict:
-    """Runs the named policies (pim, random, spiral, greedy) on the same num_tasks tasks
-    and returns {policy name: metrics} (see Summarize). Task i uses policy seed
+    """Runs the named policies (pim, random, spiral, greedy, or a name of `factories`, which
+    make a policy for the scenario: e.g. `sb3:PATH`, gym/sb3.py) on the same num_tasks
+    tasks and returns {policy name: metrics} (see Summarize). Task i uses policy seed
     (seed, i) for every policy. A progress bar goes to stderr when it is a terminal."""
     if num_tasks < 1:
         raise ValueError(f"num_tasks: {num_tasks} is not allowed; expected an integer >= 1")
@@ -91,7 +95,7 @@ def RunPimBench(
     show = progress and sys.stderr.isatty()
     out = {}
     for name in policies:
-        policy = MakePolicy(name, scenario, pim_config)
+        policy = factories[name](scenario) if factories and name in factories else MakePolicy(name, scenario, pim_config)
         results = []
         for i, (task, task_seed) in enumerate(zip(tasks, task_seeds)):
             results.append(RunTask(policy, task, delta_m, max_trials, task_seed, wrench_model))

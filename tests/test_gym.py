@@ -380,3 +380,62 @@ def test_a_trained_sb3_model_plays_pim_benchs_tasks(tmp_path):
     history = policy._history.observation()
     for key in ("failed_offsets_m", "failed_mask", "contact_wrench_G", "contact_cop_m"):
         np.testing.assert_allclose(history[key], observation[key], err_msg=key)
+
+
+CLEAN_CELL = ["instance.sample_defects=false", "instance.sample_perception_error=false"]
+
+
+@pytest.mark.slow
+def test_insert_control_env_passes_the_checker_reproduces_and_refuses_bad_actions():
+    from drake_insert.gym.control import InsertControlEnv
+
+    env = gym.make(drake_insert.gym.INSERT_CONTROL_ID)
+    assert env.spec.max_episode_steps == 200 and isinstance(env.unwrapped, InsertControlEnv)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.reset(seed=0)
+    for action, message in [
+        (np.array([np.nan, 0.0, 0.0]), r"action: \[nan, 0.0, 0.0\]: expected finite numbers in \[-1, 1\]"),
+        (np.array([0.0, 1.5, 0.0]), r"action: \[0.0, 1.5, 0.0\]: expected finite numbers"),
+        (np.zeros(2), r"action: .*expected 3 numbers"),
+        ({"offset_m": [0, 0]}, r"action: .*expected 3 numbers"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            env.step(action)
+
+    # The same seed and actions: the same episode, step for step.
+    def Trace(seed):
+        observation, info = env.reset(seed=seed)
+        trace = [observation]
+        for _ in range(5):
+            observation, reward, *_ = env.step(np.array([0.3, -0.2, -1.0]))
+            trace.append(np.append(observation, reward))
+        return info["episode_seed"], trace
+
+    (seed_a, a), (seed_b, b), (seed_c, _) = Trace(4), Trace(4), Trace(5)
+    assert seed_a == seed_b != seed_c
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    # Each step moved the goal by (0.3, -0.2, -1) mm from the start, 27.5 mm above x̂*.
+    np.testing.assert_allclose(a[-1][3:6], [0.0015, -0.001, 0.0275 - 0.005], atol=1e-12)
+
+
+@pytest.mark.slow
+def test_straight_down_inserts_a_clean_part_and_a_misaligned_press_fails():
+    """The physics decides: a part without defects or perception error inserts when the
+    goal goes straight down (terminated, success, the pins below the board surface), and
+    3 mm off the holes the pins press on the board until the 5 N limit (failure, -100)."""
+    env = gym.make(drake_insert.gym.INSERT_CONTROL_ID, overrides=CLEAN_CELL)
+    for dx, want in ((0.0, "success"), (1.0, "failure")):
+        env.reset(seed=1)
+        total, done, steps = 0.0, False, 0
+        while not done:
+            action = np.array([dx if steps < 3 else 0.0, 0.0, -1.0])  # 3 mm aside, then down
+            observation, reward, terminated, truncated, info = env.step(action)
+            total, steps, done = total + reward, steps + 1, terminated or truncated
+        assert terminated and info["outcome"].startswith(want), info
+        if want == "success":
+            assert observation[2] <= 0.0002 and info["peak_force_N"] < 1.0  # at depth, no press
+            assert total == pytest.approx(-info["sim_time_s"] - 0.1 * info["peak_force_N"], abs=1e-9)
+        else:
+            assert info["peak_force_N"] > 5.0 and observation[2] > 0.002  # stopped on the board surface
+            assert total <= -100.0

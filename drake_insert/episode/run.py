@@ -66,6 +66,29 @@ class InsertionDiagram:
     cell: CellFrame | None = None  # what SIA knows of the cell (the perceived board, tolerance)
 
 
+def MakeOcct(scenario: Scenario, poses: CellPoses, seed: int) -> tuple[MultibodyPlant, Occt]:
+    """The arm's kinematic model and OCCT for the scenario's cell, its contact phase no
+    faster than SafeContactSpeed (the episode's and InsertControl-v0's)."""
+    arm_plant, _ = MakeArmPlant(scenario.component, ur10_parameters=scenario.hardware.arm_parameters())
+    occt_config = dataclasses.replace(
+        scenario.occt,
+        contact=dataclasses.replace(
+            scenario.occt.contact, max_velocity_m_s=min(scenario.occt.contact.max_velocity_m_s, SafeContactSpeed(scenario))
+        ),
+    )
+    occt = Occt(
+        arm_plant,
+        occt_config,
+        poses.R_WS,
+        poses.q_start,
+        scenario.faults.planner_infeasible_goal_id,
+        seed=seed,
+        # latency_model "recorded": each plan also waits for the command to reach the arm.
+        command_latency_s=scenario.driver.latency_s,
+    )
+    return arm_plant, occt
+
+
 def BuildInsertionDiagram(
     scenario: Scenario,
     seed: int | None = None,
@@ -82,26 +105,8 @@ def BuildInsertionDiagram(
     builder = DiagramBuilder()
     station, poses = (station_factory or MakeStation)(scenario, meshcat=meshcat, instance=instance)
     builder.AddNamedSystem("station", station)
-    arm_plant, _ = MakeArmPlant(scenario.component, ur10_parameters=scenario.hardware.arm_parameters())
-    occt_config = dataclasses.replace(
-        scenario.occt,
-        contact=dataclasses.replace(
-            scenario.occt.contact, max_velocity_m_s=min(scenario.occt.contact.max_velocity_m_s, SafeContactSpeed(scenario))
-        ),
-    )
-    occt = builder.AddNamedSystem(
-        "occt",
-        Occt(
-            arm_plant,
-            occt_config,
-            poses.R_WS,
-            poses.q_start,
-            scenario.faults.planner_infeasible_goal_id,
-            seed=seed,
-            # latency_model "recorded": each plan also waits for the command to reach the arm.
-            command_latency_s=scenario.driver.latency_s,
-        ),
-    )
+    arm_plant, occt_system = MakeOcct(scenario, poses, seed)
+    occt = builder.AddNamedSystem("occt", occt_system)
     cell = CellFrame(poses.X_WB_perceived, scenario.task.insertion_depth_m, tolerance_m(scenario.component, scenario.board))
     sia = builder.AddNamedSystem(
         "sia", SafeInsertionAgent(scenario.sia, cell, poses.p_WS_start_m, 1.0 / scenario.ft_sensor.rate_hz)

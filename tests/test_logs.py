@@ -211,3 +211,48 @@ def test_an_interrupted_episode_leaves_a_closed_log_up_to_the_interrupt(tmp_path
     modes = [m.data for _, m in log.messages["/sia/mode"]]
     assert modes[:4] == ["INIT", "ALIGN", "INSERT", "SAFE"]  # up to the collision that asked for a new offset
     assert max(t for t, _ in log.messages["/joint_states"]) > 1.0
+
+
+def test_the_lean_mcap_writer_writes_mcaps_own_file_byte_for_byte():
+    """systems/mcap_file.McapFileWriter (messages packed in batches) against mcap's Writer
+    on the same records: schemas, channels, messages over three flushes, an attachment,
+    metadata and the summary give the same bytes; mcap's seeking reader checks the CRCs."""
+    import io
+
+    from mcap.reader import SeekingReader
+    from mcap.writer import CompressionType, Writer
+
+    from drake_insert.systems.mcap_file import McapFileWriter
+
+    rng = np.random.default_rng(0)
+    batches = [
+        [
+            (1 + int(rng.integers(2)), int(t), int(t) + 7, rng.bytes(int(rng.integers(1, 90))))
+            for t in np.sort(rng.integers(0, 10**9, 400))
+        ]
+        for _ in range(3)
+    ]
+    ours, theirs = io.BytesIO(), io.BytesIO()
+    lean, reference = McapFileWriter(ours, chunk_size=4000), Writer(theirs, chunk_size=4000, compression=CompressionType.ZSTD)
+    for writer in (lean, reference):
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema("std_msgs/msg/String", "ros2msg", b"string data\n")
+        for topic in ("/a", "/b"):
+            writer.register_channel(topic, "cdr", schema)
+    for batch in batches:
+        lean.add_messages(batch)
+        lean.flush()
+        for channel, log_ns, publish_ns, data in batch:
+            reference.add_message(channel, log_time=log_ns, data=data, publish_time=publish_ns)
+        reference.flush()
+    for writer in (lean, reference):
+        writer.add_attachment(5, 6, "report.json", "application/json", b"{}")
+        writer.add_metadata("episode", {"outcome": "success"})
+        writer.finish()
+    assert ours.getvalue() == theirs.getvalue()
+    ours.seek(0)
+    reader = SeekingReader(ours, validate_crcs=True)
+    summary = reader.get_summary()
+    assert summary.statistics.message_count == 1200 and summary.statistics.chunk_count > 3  # the 4 kB chunks filled up
+    got = [(c.id, m.log_time, m.publish_time, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
+    assert got == [m for batch in batches for m in batch]

@@ -21,9 +21,9 @@ from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
 
 from drake_insert.systems import ros2_messages as ros2
+from drake_insert.systems.mcap_file import McapFileWriter
 
 TOPIC_JOINT_STATE = "/joint_states"
 TOPIC_TARED_WRENCH = "/ft_sensor/tared_wrench"  # the tared F/T reading, sensor frame
@@ -67,7 +67,7 @@ class EpisodeLogWriter:
         self.path = Path(path)
         self._file = open(self.path, "wb")  # noqa: SIM115 (open until close(); written as the episode runs)
         self._wall_clock = wall_clock
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer = McapFileWriter(self._file, chunk_size=chunk_size)
         self._writer.start(profile="ros2", library="drake_insert")
         self._schemas = {
             name: self._writer.register_schema(name, SchemaEncoding.ROS2, ros2.SchemaText(name).encode())
@@ -118,18 +118,22 @@ class EpisodeLogWriter:
 
     def flush(self) -> None:
         """Encodes and writes every queued message, then flushes the file."""
-        add = self._writer.add_message
-        for channel, t_s, encode, numbers, wall_ns in self._pending:
-            log_ns = round(t_s * 1e9)
-            sec, nanosec = divmod(log_ns, 1_000_000_000)
-            if encode is None:
-                assert isinstance(numbers, str)
-                data = ros2.EncodeString(numbers)
-            else:
-                data = encode(sec, nanosec, *numbers)
-            add(channel, log_time=log_ns, data=data, publish_time=wall_ns or log_ns)
+        encode_string = ros2.EncodeString
+
+        def Records():
+            for channel, t_s, encode, numbers, wall_ns in self._pending:
+                log_ns = round(t_s * 1e9)
+                if encode is None:
+                    assert isinstance(numbers, str)
+                    data = encode_string(numbers)
+                else:
+                    sec, nanosec = divmod(log_ns, 1_000_000_000)
+                    data = encode(sec, nanosec, *numbers)
+                yield channel, log_ns, wall_ns or log_ns, data
+
+        self._writer.add_messages(Records())
         self._pending.clear()
-        self._writer.flush()  # type: ignore[no-untyped-call]
+        self._writer.flush()
 
     def close(self, report: dict[str, Any] | None = None, error: str = "") -> None:
         """Adds the report (JSON attachment + metadata of its scalar entries) or the error
@@ -153,7 +157,7 @@ class EpisodeLogWriter:
                 )
             if metadata:
                 self._writer.add_metadata(REPORT_METADATA, metadata)
-            self._writer.finish()  # type: ignore[no-untyped-call]
+            self._writer.finish()
         finally:
             self._file.close()
 

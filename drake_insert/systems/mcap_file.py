@@ -15,7 +15,7 @@ import struct
 import zlib
 from collections import defaultdict
 from collections.abc import Iterable
-from typing import IO
+from typing import IO, Any
 
 import zstandard
 from mcap.data_stream import RecordBuilder
@@ -80,7 +80,7 @@ class McapFileWriter:
         self._compressor = zstandard.ZstdCompressor()
 
     def _write_records(self) -> None:
-        self._stream.write(self._records.end())
+        self._stream.write(self._records.end())  # type: ignore[no-untyped-call]
 
     def start(self, profile: str, library: str) -> None:
         self._stream.write(MCAP_MAGIC)
@@ -90,7 +90,7 @@ class McapFileWriter:
     def _add_to_chunk(self, record: Schema | Channel) -> None:
         builder = RecordBuilder()
         record.write(builder)
-        self._chunk += builder.end()
+        self._chunk += builder.end()  # type: ignore[no-untyped-call]
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
@@ -227,7 +227,7 @@ class McapFileWriter:
         summary_start = self._stream.tell()
         summary = RecordBuilder()
         offsets = []
-        groups: list[tuple[int, list]] = [
+        groups: list[tuple[int, list[Any]]] = [
             (Opcode.SCHEMA, list(self._schemas.values())),
             (Opcode.CHANNEL, list(self._channels.values())),
             (Opcode.STATISTICS, [self._statistics]),
@@ -247,7 +247,7 @@ class McapFileWriter:
         summary_offset_start = summary_start + summary.count
         for offset in offsets:
             offset.write(summary)
-        data = summary.end()
+        data = summary.end()  # type: ignore[no-untyped-call]
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), zlib.crc32(data))
         self._stream.write(data)
         Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc).write(self._records)

@@ -11,7 +11,7 @@ and the SIA timeline from a log alone.
 import json
 import struct
 import time
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +23,7 @@ from mcap.stream_reader import StreamReader
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from drake_insert.systems import ros2_messages as ros2
-from drake_insert.systems.mcap_file import McapFileWriter
+from drake_insert.systems.mcap_file import McapFileWriter, McapMessage
 
 TOPIC_JOINT_STATE = "/joint_states"
 TOPIC_TARED_WRENCH = "/ft_sensor/tared_wrench"  # the tared F/T reading, sensor frame
@@ -108,6 +108,18 @@ class EpisodeLogWriter:
     def wrench(self, topic: str, t_s: float, frame_id: str, force_N: Sequence[float], torque_Nm: Sequence[float]) -> None:
         self._add(topic, ros2.WRENCH_STAMPED, t_s, self._wrench[frame_id].encode, (*force_N, *torque_Nm))
 
+    def wrenches(self, topic: str, frame_id: str, times_s: Sequence[float], wrenches: Sequence[Sequence[float]]) -> None:
+        """Many WrenchStamped at once: times (n,) in order, rows [f; tau] (n, 6)."""
+        if not len(times_s):
+            return
+        channel = self._channel(topic, ros2.WRENCH_STAMPED)
+        if times_s[0] < self._last_s.get(channel, 0.0) or any(b < a for a, b in zip(times_s, times_s[1:])):
+            raise ValueError(f"{topic}: times are not in order after the topic's last message")
+        self._last_s[channel] = times_s[-1]
+        encode = self._wrench[frame_id].encode
+        wall_ns = time.time_ns() if self._wall_clock else 0
+        self._pending.extend((channel, t, encode, tuple(w), wall_ns) for t, w in zip(times_s, wrenches, strict=True))
+
     def pose(self, topic: str, t_s: float, p_m: Sequence[float], quaternion_wxyz: Sequence[float]) -> None:
         """A PoseStamped in the world frame (quaternion given w first, as Drake's)."""
         w, x, y, z = quaternion_wxyz
@@ -120,7 +132,7 @@ class EpisodeLogWriter:
         """Encodes and writes every queued message, then flushes the file."""
         encode_string = ros2.EncodeString
 
-        def Records():
+        def Records() -> Iterator[McapMessage]:
             for channel, t_s, encode, numbers, wall_ns in self._pending:
                 log_ns = round(t_s * 1e9)
                 if encode is None:

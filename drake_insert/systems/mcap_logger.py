@@ -42,8 +42,6 @@ from drake_insert.systems.occt.messages import CartesianGoal
 from drake_insert.systems.policy import ProposalMessage
 from drake_insert.systems.sia import CellFrame, EpisodeStats, Mode
 
-ZERO_TORQUE = (0.0, 0.0, 0.0)
-
 
 @dataclass
 class McapLogConfig:
@@ -113,8 +111,7 @@ class McapRecorder:
         self._goal_id: int | None = None
         self._proposal_id: int | None = None
         self._modes_written = 0
-        self._last_wrench: list[float] | None = None
-        self._last_contact: list[float] | None = None
+        self._last_sample: dict[str, np.ndarray] = {}  # per sink, its last sample seen
         self._root: Context | None = None
         self._port_contexts: tuple[tuple[Any, Context], ...] = ()
 
@@ -184,16 +181,18 @@ class McapRecorder:
 
     def _drain(self, root_context: Context) -> None:
         w = self.writer
-        times, wrenches = self._cursors["tared_wrench"].New(root_context)
-        for t, wrench in zip(times.tolist(), wrenches.tolist(), strict=True):
-            if wrench != self._last_wrench:
-                self._last_wrench = wrench
-                w.wrench(TOPIC_TARED_WRENCH, t, SENSOR_FRAME, wrench[:3], wrench[3:])
-        times, contacts = self._cursors["contact_force_W"].New(root_context)
-        for t, contact in zip(times.tolist(), contacts.tolist(), strict=True):
-            if contact != self._last_contact:
-                self._last_contact = contact
-                w.wrench(TOPIC_CONTACT_FORCE, t, WORLD_FRAME, contact, ZERO_TORQUE)
+        for sink, topic, frame in (
+            ("tared_wrench", TOPIC_TARED_WRENCH, SENSOR_FRAME),
+            ("contact_force_W", TOPIC_CONTACT_FORCE, WORLD_FRAME),
+        ):
+            times, samples = self._cursors[sink].New(root_context)
+            if not len(times):
+                continue
+            if samples.shape[1] == 3:  # a force: no torque
+                samples = np.hstack([samples, np.zeros((len(samples), 3))])
+            changed = _Changed(samples, self._last_sample.get(sink))
+            self._last_sample[sink] = samples[-1]
+            w.wrenches(topic, frame, times[changed].tolist(), samples[changed].tolist())
         times, states = self._cursors["measured_joint_state"].New(root_context)
         for t, x in zip(times.tolist(), states, strict=True):
             if t >= self._next_joint_state_s - 1e-9:
@@ -201,3 +200,11 @@ class McapRecorder:
                 X_WS = self._tool_pose(x[:6])
                 w.pose(TOPIC_TOOL_POSE, t, X_WS.translation().tolist(), _Quaternion(X_WS.rotation()))
                 self._next_joint_state_s = t + self._joint_state_period_s
+
+
+def _Changed(samples: np.ndarray, last: np.ndarray | None) -> np.ndarray:
+    """Which rows of samples (n, m) differ from the row before them (the first: from
+    `last`, the previous drain's last row; every row if None)."""
+    previous = np.vstack([last if last is not None else np.full(samples.shape[1], np.nan), samples[:-1]])
+    changed: np.ndarray = np.any(samples != previous, axis=1)
+    return changed

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -421,6 +422,16 @@ def test_resume_mid_generation_does_not_repeat_finished_evaluations(tmp_path):
     assert Rows(out) == Rows(tmp_path / "full")
     assert GenerationRows(out) == GenerationRows(tmp_path / "full")
     assert resumed == full
+    # summary.yaml: the wall time of each finished invocation (the interrupted one wrote none).
+    summary = yaml.safe_load((out / "summary.yaml").read_text())
+    first, last = summary["invocations"]
+    assert (first["evaluated"], first["reused"]) == (12, 0) and [g["generation"] for g in first["generations"]] == [0, 1]
+    assert (last["evaluated"], last["reused"]) == (8, 4) and [g["generation"] for g in last["generations"]] == [2, 3]
+    assert summary["wall_time_s"] == pytest.approx(first["wall_time_s"] + last["wall_time_s"], abs=2e-3)
+    assert last["wall_time_s"] >= sum(g["wall_time_s"] for g in last["generations"]) - 2e-3
+    assert summary["best_reward"] == full.best_reward and summary["generations_done"] == 4
+    assert first["finished"] and last["finished"]
+    assert last["executor"] == "SerialExecutor" and last["workers"] == 1 and len(last["load_average_end"]) == 3
 
 
 KILL_SCRIPT = """

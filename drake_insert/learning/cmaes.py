@@ -14,6 +14,9 @@ Files in `out_dir`:
   generations.csv   one row per generation: best and mean reward, errors, sigma, best params
   checkpoint.pkl    the CMA-ES object (with its RNG) after the last finished generation
   best_params.yaml  the best evaluated parameters (all Table I names), a params file
+  summary.yaml      at the end: the best, and the wall time of each invocation (start and
+                    end UTC, per-generation seconds, the load average around it), so a
+                    phase's duration has a saved output
 """
 
 import csv
@@ -224,10 +227,13 @@ def Learn(
 
     safe_evaluate = SafeEvaluate(objective, config.failure_reward)
     interrupted = False
+    timing = _Timing.Start(executor, state.generations_done)
+    earlier = _EarlierInvocations(out_dir / "summary.yaml") if resume else []
     progress = _Progress(max(0, config.generations - state.generations_done) * int(state.es.popsize))
     try:
         with open(evaluations_file, "a") as evaluations_log, open(generations_file, "a") as generations_log:
             for generation in range(state.generations_done, config.generations):
+                generation_start = time.monotonic()
                 solutions, candidates = AskCandidates(state.es, space)
                 seeds = [EvaluationSeed(config.seed, generation, i) for i in range(len(candidates))]
                 records = {}
@@ -252,6 +258,7 @@ def Learn(
                     ]
                     _AppendLine(evaluations_log, _CsvLine(values))
                     progress.Advance(1)
+                timing.Generation(generation, time.monotonic() - generation_start, len(todo), len(candidates) - len(todo))
                 rewards = [records[i].reward for i in range(len(candidates))]
                 state.es.tell(solutions, [-r for r in rewards])  # cma minimizes
                 summary = _Summarize(generation, candidates, records, names, state.es.sigma)
@@ -262,6 +269,7 @@ def Learn(
                 state.generations_done = generation + 1
                 WriteAtomically(checkpoint_file, pickle.dumps(state))
                 _AppendLine(generations_log, _CsvLine([summary[k] for k in gen_header]))
+                _WriteSummary(out_dir / "summary.yaml", timing.Finish(finished=False), state.best, state, earlier)
     except KeyboardInterrupt:  # every finished evaluation is already in evaluations.csv
         interrupted = True
         raise
@@ -275,6 +283,7 @@ def Learn(
         best = state.best
     else:
         best = {"reward": -math.inf, "params": dict(space.fixed), "generation": -1, "index": -1}
+    _WriteSummary(out_dir / "summary.yaml", timing.Finish(finished=True), best, state, earlier)
     return LearnResult(
         best_params=dict(best["params"]),
         best_reward=best["reward"],
@@ -284,6 +293,91 @@ def Learn(
         num_evaluations=sum(s["num_evaluations"] for s in state.summaries),
         num_errors=sum(s["num_errors"] for s in state.summaries),
     )
+
+
+@dataclass
+class _Timing:
+    """The wall time of one invocation of Learn (a resumed run has several)."""
+
+    started_utc: str
+    start: float
+    load_average_start: tuple[float, float, float]
+    executor: str
+    workers: int
+    first_generation: int
+    generations: list[dict] = field(default_factory=list)
+
+    @classmethod
+    def Start(cls, executor: Executor, first_generation: int) -> "_Timing":
+        return cls(
+            _UtcNow(),
+            time.monotonic(),
+            _LoadAverage(),
+            type(executor).__name__,
+            int(getattr(executor, "workers", 0) or 0),
+            first_generation,
+        )
+
+    def Generation(self, generation: int, wall_time_s: float, evaluated: int, reused: int) -> None:
+        self.generations.append(
+            {"generation": generation, "wall_time_s": round(wall_time_s, 3), "evaluated": evaluated, "reused": reused}
+        )
+
+    def Finish(self, finished: bool) -> dict:
+        """This invocation so far; finished=False while it runs (written after each generation)."""
+        return {
+            "finished": finished,
+            "started_utc": self.started_utc,
+            "finished_utc": _UtcNow(),
+            "wall_time_s": round(time.monotonic() - self.start, 3),
+            "executor": self.executor,
+            "workers": self.workers,
+            "cpu_count": os.cpu_count(),
+            "load_average_start": list(self.load_average_start),
+            "load_average_end": list(_LoadAverage()),
+            "evaluated": sum(g["evaluated"] for g in self.generations),
+            "reused": sum(g["reused"] for g in self.generations),
+            "generations": self.generations,
+        }
+
+
+def _UtcNow() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def _LoadAverage() -> tuple[float, float, float]:
+    """The 1, 5 and 15 min load averages (how busy the machine was), rounded."""
+    try:
+        return tuple(round(x, 2) for x in os.getloadavg())  # type: ignore[return-value]
+    except OSError:
+        return (math.nan, math.nan, math.nan)
+
+
+def _EarlierInvocations(path: Path) -> list[dict]:
+    """The invocations an earlier summary.yaml holds (a resumed run keeps them)."""
+    if not path.exists():
+        return []
+    try:
+        earlier = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except (yaml.YAMLError, UnicodeDecodeError):
+        return []
+    return list(earlier.get("invocations", [])) if isinstance(earlier, dict) else []
+
+
+def _WriteSummary(path: Path, invocation: dict, best: dict | None, state: "_State", earlier: list[dict]) -> None:
+    """summary.yaml: the best evaluation so far and every invocation's wall time (written
+    after each generation and at the end; a stopped invocation keeps its last entry)."""
+    invocations = [*earlier, invocation]
+    best = best or {"reward": -math.inf, "generation": -1, "index": -1}
+    summary = {
+        "best_reward": float(best["reward"]),
+        "best_generation": int(best["generation"]),
+        "best_index": int(best["index"]),
+        "generations_done": int(state.generations_done),
+        "wall_time_s": round(sum(i["wall_time_s"] for i in invocations), 3),
+        "invocations": invocations,
+    }
+    WriteAtomically(path, yaml.safe_dump(summary, sort_keys=False).encode())
 
 
 def ObjectiveDefinition(objective) -> dict:

@@ -464,6 +464,7 @@ LEARN_FILES = (
     "generations.csv",
     "checkpoint.pkl",
     "best_params.yaml",
+    "summary.yaml",
     "learning_curves.png",
     "parameter_correlation.png",
 )
@@ -551,24 +552,80 @@ def _cmd_log_summary(args) -> int:
     return 0
 
 
-REPORT_FILES = ("fig4_tracking.png", "fig5_pim_insertion.png", "pim_benchmark.png", "report.json")
+REPORT_FILES = ("fig5_pim_insertion.png", "pim_benchmark.png", "report.json")
 
 
 def _cmd_report(args) -> int:
-    """Runs the Fig. 4 and 5 episodes and the PIM benchmark; writes the figures and
-    report.json (the measured numbers beside the paper's) into --out."""
+    """Runs the Fig. 5 episode and the PIM benchmark; writes the figures and report.json
+    (the measured numbers beside the paper's) into --out. Fig. 4 is `fig4`."""
     from drake_insert.experiments.plots import MakeReport
 
     _check_outputs_in_folder(args.out, REPORT_FILES, "--out")
     bench = _load_bench_json(args.bench_json) if args.bench_json else None
     scenario = LoadScenario(args.scenario, args.set)
     numbers = MakeReport(scenario, args.out, bench, args.tasks, args.greedy_tasks, args.seed if args.seed is not None else 0)
-    print(json.dumps({k: numbers[k] for k in ("fig4", "fig5")}, indent=1, default=_json_default))
+    print(json.dumps({"fig5": numbers["fig5"]}, indent=1, default=_json_default))
     from drake_insert.experiments.pim_bench import FormatPimBench
 
     print(FormatPimBench(numbers["pim_benchmark"]))
     WriteJsonAtomically(Path(args.out) / "report.json", numbers)
-    print(f"wrote {args.out}/fig4_tracking.png, fig5_pim_insertion.png, pim_benchmark.png, report.json")
+    print(f"wrote {args.out}/fig5_pim_insertion.png, pim_benchmark.png, report.json")
+    return 0
+
+
+def _Epochs(text: str) -> list[int]:
+    """An argparse type: comma-separated generation numbers, e.g. 0,3,6,9."""
+    try:
+        epochs = [int(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated generations, e.g. 0,3,6,9") from None
+    if not epochs or min(epochs) < 0 or len(set(epochs)) != len(epochs):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected distinct generations >= 0")
+    return epochs
+
+
+def _cmd_fig4(args) -> int:
+    """Fig. 4 from SLM epochs: the best low-phase params of --epochs generations of a learn
+    run, and two PIM-guided runs with the last of them, each --repeats times."""
+    from drake_insert.experiments.fig4 import Fig4PimRuns, Fig4Sets, Fig4Summary, PlotFig4, RunFig4
+    from drake_insert.learning.executors import MakeExecutor
+
+    _check_figure_path(args.figure, "--figure")
+    _check_output_path(args.json, "--json")
+    overrides = [*args.set, "occt.latency_model=recorded", f"ft_sensor.noise_std_N={args.noise_N}"]
+    LoadScenario(args.scenario, overrides)  # fail fast on a bad scenario or noise level
+    runs = Fig4Sets(args.generations, args.epochs)
+    runs += Fig4PimRuns(runs[-1].params)
+    executor = MakeExecutor(args.executor, args.workers)
+    with executor:
+        episodes = RunFig4(args.scenario, overrides, runs, args.repeats, args.seed or 0, executor)
+    summary = {
+        "command": {
+            "generations": args.generations,
+            "epochs": args.epochs,
+            "repeats": args.repeats,
+            "noise_std_N": args.noise_N,
+            "scenario": args.scenario,
+            "overrides": overrides,
+            "seed": args.seed or 0,
+        },
+        "horizontal_error_bound_m": 1e-4,
+        "runs": Fig4Summary(runs, episodes),
+    }
+    title = (
+        f"Fig. 4: S (solid, {args.repeats} repeats) and SIA goals (dotted) relative to x*; generations "
+        f"{','.join(map(str, args.epochs))} of {Path(args.generations).name} and two PIM-guided runs; "
+        f"F/T noise {args.noise_N:g} N"
+    )
+    PlotFig4(episodes, args.figure, title)
+    for label, run in summary["runs"].items():
+        print(
+            f"{label:<24} success {run['all_succeeded']}  attempts {run['attempts']}  t_insert {run['insertion_time_s']}  "
+            f"max horizontal {run['max_horizontal_tracking_error_m']:.2g} m  sensor F {run['max_sensor_force_N']:.3f} N"
+        )
+    if args.json:
+        WriteJsonAtomically(args.json, summary)
+    print(f"wrote {args.figure}" + (f", {args.json}" if args.json else ""))
     return 0
 
 
@@ -663,7 +720,7 @@ def MakeParser() -> argparse.ArgumentParser:
     parts = sub.add_parser("parts", help="list the part library (models/parts) with pins, pegs, tolerances and body")
     parts.set_defaults(run=_cmd_parts)
 
-    report = sub.add_parser("report", help="the paper's experiment figures (Figs. 4, 5, PIM benchmark) as PNGs")
+    report = sub.add_parser("report", help="the paper's experiment figures (Fig. 5, PIM benchmark) as PNGs")
     _add_scenario_arguments(report)
     report.add_argument("--out", default="docs/figures", help="figure directory (default: %(default)s)")
     report.add_argument("--tasks", type=_Integer(1), default=200, help="PIM benchmark tasks (default: %(default)s)")
@@ -674,6 +731,18 @@ def MakeParser() -> argparse.ArgumentParser:
         "--bench-json", metavar="PIM_BENCH.json", help="use the results of `pim-bench --json` instead of running it"
     )
     report.set_defaults(run=_cmd_report)
+
+    fig4 = sub.add_parser("fig4", help="Fig. 4 from SLM epochs: a low-phase run's generations and two PIM-guided runs")
+    _add_scenario_arguments(fig4)
+    fig4.add_argument("--generations", required=True, metavar="GENERATIONS.csv", help="a `learn --group low` generations.csv")
+    fig4.add_argument("--epochs", type=_Epochs, default=[0, 3, 6, 9], help="generations to show (default: 0,3,6,9)")
+    fig4.add_argument("--repeats", type=_Integer(1), default=3, help="episodes per set, seeds differ (default: %(default)s)")
+    fig4.add_argument("--noise-N", type=float, default=0.1, help="F/T noise standard deviation, N (default: %(default)s)")
+    fig4.add_argument("--executor", choices=["serial", "process"], default="process")
+    fig4.add_argument("--workers", type=_Integer(1), default=None, help="default: one per core")
+    fig4.add_argument("--figure", default="docs/figures/fig4_tracking.png", help="(default: %(default)s)")
+    fig4.add_argument("--json", metavar="OUT.json", help="the runs' params and numbers")
+    fig4.set_defaults(run=_cmd_fig4)
     return parser
 
 

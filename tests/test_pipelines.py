@@ -1,5 +1,6 @@
 """End-to-end runs of the pipelines at tiny sizes, checked by what they wrote: the PIM and
-episode objectives through `learn`, the `report` figures and numbers, and the campaign."""
+episode objectives through `learn`, the `report` and `fig4` figures and numbers, and the
+campaign."""
 
 import csv
 import json
@@ -61,15 +62,38 @@ def test_report_writes_its_figures_and_numbers(tmp_path):
     out = tmp_path / "report"
     args = ["report", "--out", str(out), "--tasks", "2", "--greedy-tasks", "1", "--scenario", str(FAST_SCENARIO)]
     assert main(args) == 0
-    for name in ("fig4_tracking.png", "fig5_pim_insertion.png", "pim_benchmark.png"):
+    for name in ("fig5_pim_insertion.png", "pim_benchmark.png"):
         assert (out / name).stat().st_size > 10_000
     numbers = json.loads((out / "report.json").read_text())
-    assert set(numbers) == {"paper", "fig4", "fig5", "pim_benchmark"}
-    assert len(numbers["fig4"]) == 6 and all(run["success"] for run in numbers["fig4"].values())
-    # Sec. V-A on the clean runs: the vertical moves stay within the paper's 1e-4 m.
-    assert all(run["max_horizontal_tracking_error_m"] <= 1e-4 for run in numbers["fig4"].values())
+    assert set(numbers) == {"paper", "fig5", "pim_benchmark"}
     assert numbers["fig5"]["success"] and numbers["fig5"]["attempts"] >= 2
     assert numbers["pim_benchmark"]["pim"]["num_tasks"] == 2 and numbers["pim_benchmark"]["greedy"]["num_tasks"] == 1
+
+
+def test_fig4_runs_a_learn_runs_epochs_with_noise_and_writes_its_numbers(tmp_path):
+    generations = tmp_path / "generations.csv"
+    generations.write_text(
+        "generation,best_reward,mean_reward,num_errors,sigma,occt.v_Q,occt.v_S,occt.horizon_s,occt.rate_hz,sia.alignment_offset_m\n"
+        "0,-4.9,-6.0,0,0.2,10.0,100.0,1.0,10.0,0.015\n"
+        "1,-2.6,-3.0,0,0.1,7.8,100.0,0.758,11.63,0.0165\n"
+    )
+    figure, report = tmp_path / "fig4.png", tmp_path / "fig4.json"
+    args = ["fig4", "--generations", str(generations), "--epochs", "1", "--repeats", "2", "--executor", "serial"]
+    assert main([*args, "--scenario", str(FAST_SCENARIO), "--figure", str(figure), "--json", str(report)]) == 0
+    assert figure.stat().st_size > 10_000
+    runs = json.loads(report.read_text())["runs"]
+    assert list(runs) == ["gen 1 (learn -2.60)", "PIM0", "PIM1"]
+    learned = runs["gen 1 (learn -2.60)"]
+    assert learned["params"]["occt.horizon_s"] == 0.758 and learned["attempts"] == [1, 1]
+    # The F/T noise (0.1 N) and the seeds make the repeats differ, on the sensor at least.
+    first, second = learned["repeats"]
+    assert first["seed"] != second["seed"] and first["max_sensor_force_N"] != second["max_sensor_force_N"]
+    # A clean socket: no pin touches the board, the vertical moves stay within 1e-4 m.
+    assert learned["max_contact_force_N"] == 0.0 and learned["max_horizontal_tracking_error_m"] < 1e-4
+    # The PIM runs start from a perception error that collides: PIM moves the pose, and inserts.
+    for label in ("PIM0", "PIM1"):
+        assert runs[label]["all_succeeded"] and min(runs[label]["attempts"]) >= 2
+        assert runs[label]["max_contact_force_N"] < 20.0
 
 
 def test_campaign_writes_its_summary_rows_and_figure(tmp_path):

@@ -1,10 +1,14 @@
-"""The give-up level of contact PIM, swept from one run: PIM runs with giving up disabled
-and records P(insertable) at every proposal; with a level L it would have given up at its
-first proposal with P(insertable) < L, and everything before that is the same (the check
-comes before any random draw of the proposal), so every level is evaluated exactly.
+"""The give-up level of PIM, swept from one run: PIM runs with giving up disabled and
+records its give-up statistic at every proposal; with a level L it would have given up at
+its first proposal with the statistic < L, and everything before that is the same (the
+check comes before any random draw of the proposal), so every level is evaluated exactly.
+
+--feedback contact (default): contact PIM's P(insertable) against
+pim.give_up_insertable_probability. --feedback binary: pass/fail PIM's estimated success
+probability of its proposal against pim.uninsertable_probability_threshold.
 
     .venv/bin/python tools/pim_give_up_levels.py [--tasks 500] [--seed 11] [--pool 5000] [--set KEY=VALUE ...]
-        [--json docs/figures/pim_give_up_levels.json]
+        [--feedback contact|binary] [--json docs/figures/pim_give_up_levels.json]
 """
 
 import argparse
@@ -19,16 +23,29 @@ from drake_insert.common.files import WriteAtomically
 from drake_insert.episode.tasks import SampleTasks, TaskWrenchModel
 from drake_insert.scenario import LoadScenario
 from drake_insert.systems.pim.contact import ContactPimPolicy
+from drake_insert.systems.pim.search import PimPolicy
 
-LEVELS = (0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)
+LEVELS = {
+    "contact": (0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5),  # P(insertable)
+    "binary": (0.03, 0.035, 0.04, 0.05, 0.08, 0.1),  # P(success) of the proposal
+}
 
 
-def Trajectories(scenario, num_tasks: int, seed: int, max_trials: int = 20, pool: int = 0) -> list[dict]:
-    """Per task: insertable, P(insertable) at each proposal, and the attempt that inserted (0: none)."""
-    config = dataclasses.replace(scenario.pim, feedback="contact", give_up_insertable_probability=0.0)
-    pim = ContactPimPolicy(config, scenario.component, scenario.board, scenario.defects)
+def Trajectories(
+    scenario, num_tasks: int, seed: int, max_trials: int = 20, pool: int = 0, feedback: str = "contact"
+) -> list[dict]:
+    """Per task: insertable, the give-up statistic at each proposal (key p_insertable:
+    P(insertable) for contact PIM, the proposal's P(success) for pass/fail PIM), and the
+    attempt that inserted (0: none)."""
     delta = tolerance_m(scenario.component, scenario.board)
-    model = TaskWrenchModel.FromComponent(config.contact, scenario.component, delta)
+    if feedback == "contact":
+        config = dataclasses.replace(scenario.pim, feedback="contact", give_up_insertable_probability=0.0)
+        pim = ContactPimPolicy(config, scenario.component, scenario.board, scenario.defects)
+        model = TaskWrenchModel.FromComponent(config.contact, scenario.component, delta)
+    else:
+        config = dataclasses.replace(scenario.pim, feedback="binary", uninsertable_probability_threshold=0.0)
+        pim = PimPolicy(config, scenario.component, scenario.board, scenario.defects)
+        model = None
     out = []
     tasks = SampleTasks(scenario, max(pool, num_tasks), seed)
     if pool:  # the first num_tasks insertable tasks and every non-insertable one of the pool
@@ -45,13 +62,14 @@ def Trajectories(scenario, num_tasks: int, seed: int, max_trials: int = 20, pool
         p_ins, inserted = [], 0
         for attempt in range(1, max_trials + 1):
             proposal = pim.propose()
-            p_ins.append(float(proposal.insertable_probability))
+            statistic = proposal.insertable_probability if model is not None else proposal.success_probability
+            p_ins.append(float(statistic))
             if proposal.uninsertable:  # nothing explains the history
                 break
             if task.feasible(proposal.xy_m, delta):
                 inserted = attempt
                 break
-            pim.report_failure(proposal.xy_m, model.wrench(task, proposal.xy_m, rng))
+            pim.report_failure(proposal.xy_m, model.wrench(task, proposal.xy_m, rng) if model is not None else None)
         out.append({"insertable": bool(task.insertable(delta)), "p_insertable": p_ins, "inserted_at": inserted})
     return out
 
@@ -92,14 +110,15 @@ def main() -> None:
         default=0,
         help="sample this many tasks; keep the first --tasks insertable ones and every non-insertable one",
     )
+    parser.add_argument("--feedback", choices=["contact", "binary"], default="contact")
     parser.add_argument("--json", metavar="OUT.json")
     args = parser.parse_args()
     if args.tasks < 1:
         print("error: --tasks: expected an integer >= 1", file=sys.stderr)
         sys.exit(2)
     scenario = LoadScenario(args.scenario, args.set)
-    rows = Trajectories(scenario, args.tasks, args.seed, pool=args.pool)
-    table = [AtLevel(rows, level) for level in LEVELS]
+    rows = Trajectories(scenario, args.tasks, args.seed, pool=args.pool, feedback=args.feedback)
+    table = [AtLevel(rows, level) for level in LEVELS[args.feedback]]
     print("| level | success % | attempts (success) | capped | false give-up % | non-ins. given up % | attempts to give up |")
     print("|---|---|---|---|---|---|---|")
     for t in table:
@@ -109,7 +128,15 @@ def main() -> None:
             f"| {100 * t['uninsertable_given_up_rate']:.1f} | {t['mean_attempts_to_give_up']:.2f} |"
         )
     if args.json:
-        out = {"tasks": args.tasks, "pool": args.pool, "seed": args.seed, "set": args.set, "levels": table, "trajectories": rows}
+        out = {
+            "tasks": args.tasks,
+            "pool": args.pool,
+            "seed": args.seed,
+            "set": args.set,
+            "feedback": args.feedback,
+            "levels": table,
+            "trajectories": rows,
+        }
         WriteAtomically(args.json, (json.dumps(out) + "\n").encode())
 
 

@@ -318,14 +318,19 @@ def InjectedFaults(scenario: Scenario) -> list[str]:
     return faults
 
 
-def _MaxHorizontalDeviation(times_s: np.ndarray, p_WS: np.ndarray, mode: np.ndarray) -> float:
-    """Largest horizontal deviation of the socket from the vertical line it started each
-    INSERT stint on (the vertical moves of Fig. 4)."""
-    worst = 0.0
-    inserting = mode == int(Mode.INSERT)
+def HorizontalDeviation_m(p_WS: np.ndarray, mode: np.ndarray) -> np.ndarray:
+    """Per sample: the horizontal distance of the socket from the vertical line it started
+    its INSERT stint on (the vertical moves of Fig. 4); NaN outside INSERT."""
+    deviation = np.full(len(p_WS), np.nan)
+    inserting = np.asarray(mode) == int(Mode.INSERT)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], inserting.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2]):
         segment = p_WS[start:stop, :2]
-        if len(segment):
-            worst = max(worst, float(np.max(np.linalg.norm(segment - segment[0], axis=1))))
-    return worst
+        deviation[start:stop] = np.linalg.norm(segment - segment[0], axis=1)
+    return deviation
+
+
+def _MaxHorizontalDeviation(times_s: np.ndarray, p_WS: np.ndarray, mode: np.ndarray) -> float:
+    """Largest horizontal deviation of the socket during INSERT (0 without an INSERT)."""
+    deviation = HorizontalDeviation_m(p_WS, mode)
+    return float(np.nanmax(deviation)) if np.any(np.isfinite(deviation)) else 0.0

@@ -1,12 +1,12 @@
 """The paper's experiment figures (Sec. V) from simulated episodes, as PNGs (matplotlib).
 
-Fig. 4: X, Y, Z of the socket frame S against SIA's goals over time, for several OCCT/SIA
-parameter sets from Table I and two PIM-guided episodes. Fig. 5: one PIM-guided insertion
-with a perception error of 0.35 mm and a bent pin: top view, SIA mode and contact force
-over time. PIM benchmark: attempts and success of PIM and its baselines (Sec. V-B).
+Fig. 5: one PIM-guided insertion with a perception error of 0.35 mm and a bent pin: top
+view, SIA mode and contact force over time. PIM benchmark: attempts and success of PIM and
+its baselines (Sec. V-B). Fig. 4 is drawn from a learning run's epochs
+(experiments/fig4.py, `drake-insert fig4`); `SiaGoals` here rebuilds SIA's goals for it.
 
-`MakeReport(scenario, out_dir)` runs the episodes (and the benchmark, unless its
-`pim-bench --json` results are given), writes the three figures and returns the measured
+`MakeReport(scenario, out_dir)` runs the Fig. 5 episode (and the benchmark, unless its
+`pim-bench --json` results are given), writes the figures and returns the measured
 numbers that docs/RESULTS.md sets beside the paper's.
 """
 
@@ -19,39 +19,10 @@ from drake_insert.common.files import SaveFigureAtomically
 from drake_insert.episode.run import EpisodeResult, RunEpisode
 from drake_insert.episode.tasks import Task
 from drake_insert.experiments.pim_bench import RunPimBench
-from drake_insert.parameters import ApplyParams
 from drake_insert.scenario import Scenario
 from drake_insert.systems.pim.factory import POLICY_NAMES
 from drake_insert.systems.sia import CellFrame, Mode, SiaLogic
 
-# Fig. 4: OCCT/SIA parameter sets (Table I names), each in its range; a clean instance.
-FIG4_PARAMETER_SETS = {
-    "defaults": {},
-    "Table I result": {
-        "occt.v_Q": 13.102,
-        "occt.v_S": 91.605,
-        "occt.horizon_s": 0.75,
-        "occt.rate_hz": 9.278,
-        "sia.alignment_offset_m": 0.0056,
-    },
-    "slow, high": {
-        "occt.v_Q": 4.0,
-        "occt.v_S": 108.0,
-        "occt.horizon_s": 2.5,
-        "occt.rate_hz": 15.0,
-        "sia.alignment_offset_m": 0.022,
-    },
-    "fast, low": {
-        "occt.v_Q": 20.0,
-        "occt.v_S": 90.0,
-        "occt.horizon_s": 0.75,
-        "occt.rate_hz": 5.0,
-        "sia.alignment_offset_m": 0.008,
-    },
-}
-# Fig. 4: the two PIM-guided episodes: policy seed and perception error (perceived minus
-# true, m). Their own seeds: PIM with one seed proposes the same first poses on any task.
-FIG4_PIM_RUNS = {"PIM0": (1, [0.0, -0.0003]), "PIM1": (2, [-0.00025, -0.0002])}
 # Fig. 5: a 0.35 mm perception error and pin 2 bent by 0.15 mm.
 FIG5_PERCEPTION_ERROR_M = [0.0, -0.00035]
 FIG5_BENT_PIN, FIG5_BEND_M = 2, [0.0, 0.00015]
@@ -67,12 +38,6 @@ def Fig5Instance(scenario: Scenario) -> ComponentInstance:
     offsets = np.zeros((scenario.component.num_pins, 2))
     offsets[FIG5_BENT_PIN] = FIG5_BEND_M
     return ComponentInstance(pin_offsets_m=offsets, perception_error_m=np.array(FIG5_PERCEPTION_ERROR_M))
-
-
-def _CleanInstance(scenario: Scenario, perception_error_m=(0.0, 0.0)) -> ComponentInstance:
-    return ComponentInstance(
-        pin_offsets_m=np.zeros((scenario.component.num_pins, 2)), perception_error_m=np.asarray(perception_error_m, float)
-    )
 
 
 def SiaGoals(result: EpisodeResult, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -116,43 +81,6 @@ def _EpisodeNumbers(result: EpisodeResult) -> dict:
         "sim_time_s",
     )
     return {k: r[k] for k in keys}
-
-
-def RunFig4Episodes(scenario: Scenario) -> dict[str, tuple[Scenario, EpisodeResult]]:
-    """The Fig. 4 episodes by label, each with the scenario it ran: every parameter set on
-    a clean instance, then PIM0 and PIM1 with a perception error that PIM must correct."""
-    runs = {}
-    for label, params in FIG4_PARAMETER_SETS.items():
-        with_params = ApplyParams(scenario, params)
-        runs[label] = (with_params, RunEpisode(with_params, instance=_CleanInstance(scenario)))
-    for label, (seed, error_m) in FIG4_PIM_RUNS.items():
-        runs[label] = (scenario, RunEpisode(scenario, seed=seed, instance=_CleanInstance(scenario, error_m)))
-    return runs
-
-
-def PlotFig4(runs: dict[str, tuple[Scenario, EpisodeResult]], path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    colours = plt.cm.tab10(np.arange(len(runs)))
-    for (label, (scenario, result)), colour in zip(runs.items(), colours):
-        p0 = result.poses.p_WS_insert_m  # the nominal insertion pose x* at the perceived board
-        p_mm = 1e3 * (result.p_WS_m - p0)
-        goal_t, goal_p = SiaGoals(result, scenario)
-        goal_mm = 1e3 * (goal_p - p0)
-        for axis, ax in enumerate(axes):
-            ax.plot(result.times_s, p_mm[:, axis], color=colour, lw=1.4, label=label)
-            ax.step(goal_t, goal_mm[:, axis], where="post", color=colour, lw=1.0, ls=":")
-    axes[0].plot([], [], color="black", lw=1.0, ls=":", label="SIA goal")
-    for ax, name in zip(axes, "XYZ"):
-        ax.set_ylabel(f"{name} − x* (mm)")
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
-    fig.legend(*axes[0].get_legend_handles_labels(), ncol=4, fontsize=8, loc="lower center")
-    fig.suptitle("Fig. 4: socket position S (solid) and SIA goals (dotted), relative to the nominal pose x*")
-    fig.tight_layout(rect=(0.0, 0.07, 1.0, 1.0))
-    SaveFigureAtomically(fig, path, dpi=120)
-    plt.close(fig)
 
 
 def PlotFig5(result: EpisodeResult, scenario: Scenario, path: Path) -> None:
@@ -266,16 +194,14 @@ def MakeReport(
     greedy_tasks: int = 20,
     seed: int = 0,
 ) -> dict:
-    """Runs the Fig. 4 and Fig. 5 episodes and (unless `bench`, RunPimBench's result, is
-    given) the PIM benchmark; writes fig4_tracking.png, fig5_pim_insertion.png and
-    pim_benchmark.png into out_dir and returns the numbers beside the paper's."""
+    """Runs the Fig. 5 episode and (unless `bench`, RunPimBench's result, is given) the
+    PIM benchmark; writes fig5_pim_insertion.png and pim_benchmark.png into out_dir and
+    returns the numbers beside the paper's."""
     import matplotlib
 
     matplotlib.use("Agg")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    fig4 = RunFig4Episodes(scenario)
-    PlotFig4(fig4, out / "fig4_tracking.png")
     fig5 = RunEpisode(scenario, instance=Fig5Instance(scenario))
     PlotFig5(fig5, scenario, out / "fig5_pim_insertion.png")
     if bench is None:
@@ -283,7 +209,6 @@ def MakeReport(
     PlotPimBench(bench, out / "pim_benchmark.png")
     return {
         "paper": PAPER,
-        "fig4": {label: _EpisodeNumbers(result) for label, (_, result) in fig4.items()},
         "fig5": _EpisodeNumbers(fig5) | {"attempted_xy_m": fig5.report["attempted_xy_m"]},
         "pim_benchmark": bench,
     }

@@ -144,21 +144,33 @@ class EpisodeObjective:
             f"one of {LATENCY_MODELS}",
         )
 
-    def evaluate(self, params: Mapping[str, Value], seed: int) -> Evaluation:
-        from drake_insert.episode.run import RunEpisode
+    def scenario(self):
         from drake_insert.scenario import LoadScenario
 
         overrides = [f"occt.latency_model={self.occt_latency_model}", *self.overrides]
         if self.feasible:
             overrides += ["instance.sample_defects=false", "instance.sample_perception_error=false"]
-        scenario = LoadScenario(self.scenario_file, overrides)
-        rows = []
-        for k in range(self.num_episodes):
-            episode_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
-            task_seed = int(np.random.SeedSequence([self.task_seed, k]).generate_state(1)[0])
-            instance = None if self.feasible else InfeasibleNominalInstance(scenario, task_seed)
-            report = RunEpisode(scenario, params=dict(params), seed=episode_seed, instance=instance).report
-            rows.append(report)
+        return LoadScenario(self.scenario_file, overrides)
+
+    def episode(self, params: Mapping[str, Value], seed: int, k: int, scenario=None) -> dict:
+        """The report of episode k of an evaluation with this seed (its socket is the k-th
+        of task_seed's, the same for every params)."""
+        from drake_insert.episode.run import RunEpisode
+
+        scenario = scenario if scenario is not None else self.scenario()
+        episode_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+        task_seed = int(np.random.SeedSequence([self.task_seed, k]).generate_state(1)[0])
+        instance = None if self.feasible else InfeasibleNominalInstance(scenario, task_seed)
+        return RunEpisode(scenario, params=dict(params), seed=episode_seed, instance=instance).report
+
+    def evaluate(self, params: Mapping[str, Value], seed: int) -> Evaluation:
+        scenario = self.scenario()
+        rows = [self.episode(params, seed, k, scenario) for k in range(self.num_episodes)]
+        return self.Aggregate(rows)
+
+    @staticmethod
+    def Aggregate(rows: list[dict]) -> Evaluation:
+        """Eq. (5) and the metrics averaged over episode reports."""
         mean = lambda key: float(np.mean([float(r[key]) for r in rows]))  # noqa: E731
         return Evaluation(
             reward=mean("reward"),

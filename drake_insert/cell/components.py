@@ -233,17 +233,35 @@ class DefectModel:
         return np.stack([rho * np.cos(angle), rho * np.sin(angle)], axis=-1)
 
 
+# The yaw error of the camera class that localizes the board to sigma = 0.1 mm (the
+# paper's camera): a 2-D machine-vision camera that finds each of two board fiducials to
+# sigma_p = 0.1 mm, the fiducials at opposite corners of the 40 x 30 mm board (L = 50 mm
+# apart), localizes the board's yaw to sigma_theta = sqrt(2) sigma_p / L = 2.8 mrad (0.16 deg).
+CAMERA_CLASS_SIGMA_YAW_RAD = 0.0028
+
+
 @dataclass
 class PerceptionModel:
-    """The perceived board position is the true one plus N(0, diag(sigma_x², sigma_y²))."""
+    """The perceived board position is the true one plus N(0, diag(sigma_x², sigma_y²)), in
+    the board plane, and its yaw the true one plus N(0, sigma_yaw²)."""
 
     sigma_x_m: float = 0.0001
     sigma_y_m: float = 0.0001
+    # 0: the paper's cell, whose perception error is a translation (every number in docs/
+    # is for 0 unless it says otherwise). The camera class above has
+    # CAMERA_CLASS_SIGMA_YAW_RAD = 0.0028 rad (docs/PARTS.md, "Yaw").
+    sigma_yaw_rad: float = 0.0
 
     def Validate(self, path: str = "perception") -> None:
         CheckFinite(self, path)
         Check(0 <= self.sigma_x_m <= 0.01, f"{path}.sigma_x_m", self.sigma_x_m, "in [0, 0.01] m")
         Check(0 <= self.sigma_y_m <= 0.01, f"{path}.sigma_y_m", self.sigma_y_m, "in [0, 0.01] m")
+        Check(0 <= self.sigma_yaw_rad <= 0.1, f"{path}.sigma_yaw_rad", self.sigma_yaw_rad, "in [0, 0.1] rad")
+
+    def sample_yaw_error_rad(self, rng: np.random.Generator) -> float:
+        """Perception yaw error (perceived minus true yaw, rad); no draw when sigma_yaw is 0,
+        so the streams of every other draw are those of a scenario without yaw."""
+        return float(rng.standard_normal() * self.sigma_yaw_rad) if self.sigma_yaw_rad > 0 else 0.0
 
     def sample_error_m(self, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
         """Perception error e = p_perceived - p_true in the board plane, shape (2,) or (size, 2)."""
@@ -257,11 +275,14 @@ class ComponentInstance:
 
     pin_offsets_m: np.ndarray  # (num_pins, 2): bent-pin axis displacements in S
     perception_error_m: np.ndarray  # (2,): perceived minus true board position, in B
+    # Perceived minus true board yaw (rad): the perceived frame is B turned by it about z_B.
+    perception_yaw_error_rad: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "pin_offsets_m": np.asarray(self.pin_offsets_m).tolist(),
             "perception_error_m": np.asarray(self.perception_error_m).tolist(),
+            "perception_yaw_error_rad": float(self.perception_yaw_error_rad),
         }
 
 
@@ -276,6 +297,8 @@ class InstanceConfig:
     sample_perception_error: bool = True
     pin_offsets_m: list[list[float]] = field(default_factory=list)
     perception_error_m: list[float] = field(default_factory=list)
+    # [theta]: the perception yaw error (rad, perceived minus true); []: sampled.
+    perception_yaw_error_rad: list[float] = field(default_factory=list)
 
     def Validate(self, num_pins: int, path: str = "instance") -> None:
         CheckFinite(self, path)
@@ -296,6 +319,13 @@ class InstanceConfig:
                 self.perception_error_m,
                 "errors within 0.01 m",
             )
+        yaw = self.perception_yaw_error_rad
+        Check(
+            len(yaw) <= 1 and all(abs(v) <= 0.1 for v in yaw),
+            f"{path}.perception_yaw_error_rad",
+            yaw,
+            "[] or [theta], |theta| <= 0.1 rad",
+        )
 
 
 def grid_xy(rows: int, columns: int, pitch_x: float, pitch_y: float) -> np.ndarray:
@@ -336,9 +366,107 @@ def sample_instance(
     error = perception.sample_error_m(rng) if instance.sample_perception_error else np.zeros(2)
     if instance.pin_offsets_m:
         offsets = np.asarray(instance.pin_offsets_m, dtype=float).reshape(n, 2)
+    yaw = perception.sample_yaw_error_rad(rng) if instance.sample_perception_error else 0.0
     if instance.perception_error_m:
         error = np.asarray(instance.perception_error_m, dtype=float).reshape(2)
-    return ComponentInstance(pin_offsets_m=offsets, perception_error_m=error)
+    if instance.perception_yaw_error_rad:
+        yaw = float(instance.perception_yaw_error_rad[0])
+    return ComponentInstance(pin_offsets_m=offsets, perception_error_m=error, perception_yaw_error_rad=yaw)
+
+
+def rotate_xy(xy: np.ndarray, angle_rad: np.ndarray | float) -> np.ndarray:
+    """Points (..., 2) turned by angle (broadcast against xy[..., 0]) about the origin."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    x, y = xy[..., 0], xy[..., 1]
+    return np.stack([c * x - s * y, s * x + c * y], axis=-1)
+
+
+def tip_errors_m(
+    nominal_pin_xy_m: np.ndarray,
+    pin_offsets_m: np.ndarray,
+    board_error_m: np.ndarray,
+    board_yaw_rad: float,
+    xy_m: np.ndarray,
+    yaw_rad: float,
+) -> np.ndarray:
+    """(num_pins, 2) where each pin tip lands relative to its true hole centre when the
+    socket is at offset xy and turned by yaw (about S's origin) from the perceived nominal
+    pose: xy + R(yaw)(p_k + d_k) - (e + R(phi) p_k), with the board error e and yaw error
+    phi (true minus perceived, in the perceived board frame)."""
+    p = np.asarray(nominal_pin_xy_m, float)
+    pins = rotate_xy(p + np.asarray(pin_offsets_m, float), yaw_rad)
+    holes = np.asarray(board_error_m, float) + rotate_xy(p, board_yaw_rad)
+    return cast(np.ndarray, np.asarray(xy_m, float)[:2] + pins - holes)
+
+
+def discs_intersect_batch(
+    centres_m: np.ndarray, radii_m: np.ndarray, tol_m: float = 1e-12, stop_at_first: bool = False
+) -> np.ndarray:
+    """(n,) discs_intersect of each of n sets of discs (centres (n, K, 2), radii (K,)),
+    vectorized: the centres and the pairwise circle crossings of each set are the candidate
+    points, each tested against every disc of its set. stop_at_first: the sets after the
+    first chunk of 64 that has an intersecting one are left False."""
+    c = np.asarray(centres_m, float)
+    r = np.broadcast_to(np.asarray(radii_m, float), c.shape[1:2])
+    n, k = c.shape[:2]
+    out = np.zeros(n, dtype=bool)
+    i, j = np.triu_indices(k, 1)
+    for start in range(0, n, 64):
+        cc = c[start : start + 64]
+        v = cc[:, j] - cc[:, i]  # (m, P, 2)
+        dist = np.linalg.norm(v, axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            a = (r[i] ** 2 - r[j] ** 2 + dist**2) / (2 * dist)
+            h = np.sqrt(np.maximum(r[i] ** 2 - a * a, 0.0))
+            unit = v / dist[..., None]
+        mid = cc[:, i] + a[..., None] * unit
+        normal = np.stack([-unit[..., 1], unit[..., 0]], axis=-1) * h[..., None]
+        crossings = np.concatenate([mid + normal, mid - normal], axis=1)
+        valid = np.concatenate([dist > 0, dist > 0], axis=1) & np.all(np.isfinite(crossings), axis=-1)
+        points = np.concatenate([cc, crossings], axis=1)  # (m, K + 2P, 2)
+        ok = np.concatenate([np.ones(cc.shape[:2], bool), valid], axis=1)
+        inside = np.linalg.norm(points[:, :, None, :] - cc[:, None, :, :], axis=-1) <= r + tol_m
+        out[start : start + 64] = np.any(ok & np.all(inside, axis=-1), axis=1)
+        if stop_at_first and out[start : start + 64].any():
+            break
+    return out
+
+
+def yaw_window_rad(nominal_pin_xy_m: np.ndarray, pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> float:
+    """A bound w on |yaw - phi| of any pose that inserts: the two pins j, k farthest apart
+    (L) must both fit, so 2 L sin(|yaw - phi| / 2) <= delta_j + delta_k + |d_j - d_k|."""
+    p = np.asarray(nominal_pin_xy_m, float)
+    if len(p) < 2:
+        return math.pi
+    gaps = np.linalg.norm(p[:, None] - p[None], axis=-1)
+    j, k = np.unravel_index(np.argmax(gaps), gaps.shape)
+    delta = np.broadcast_to(np.asarray(delta_m, float), (len(p),))
+    d = np.asarray(pin_offsets_m, float)
+    slack = float(delta[j] + delta[k] + np.linalg.norm(d[j] - d[k]))
+    return 2.0 * math.asin(min(1.0, slack / (2.0 * float(gaps[j, k]))))
+
+
+def is_insertable_with_yaw(
+    nominal_pin_xy_m: np.ndarray,
+    pin_offsets_m: np.ndarray,
+    board_error_m: np.ndarray,
+    board_yaw_rad: float,
+    delta_m: float | np.ndarray,
+    yaw_step_m: float = 5e-6,
+) -> bool:
+    """Whether some offset and yaw (x, y, theta) puts every pin within its delta_k: the 2-D
+    test (discs about minus the tip errors) on a grid of yaws over yaw_window_rad about the
+    board's yaw error, spaced so that no pin moves more than yaw_step_m between two."""
+    p = np.asarray(nominal_pin_xy_m, float)
+    w = yaw_window_rad(p, pin_offsets_m, delta_m)
+    r_max = float(np.max(np.linalg.norm(p, axis=1), initial=0.0))
+    if r_max == 0.0:
+        return is_insertable(np.asarray(pin_offsets_m, float) - np.asarray(board_error_m, float), delta_m)
+    n = 2 * int(math.ceil(w * r_max / yaw_step_m)) + 1
+    steps = np.linspace(-w, w, n)
+    yaws = board_yaw_rad + steps[np.argsort(np.abs(steps), kind="stable")]  # the likeliest first
+    tips = np.array([tip_errors_m(p, pin_offsets_m, board_error_m, board_yaw_rad, np.zeros(2), t) for t in yaws])
+    return bool(np.any(discs_intersect_batch(-tips, np.asarray(delta_m, float), stop_at_first=True)))
 
 
 def feasible_offsets(

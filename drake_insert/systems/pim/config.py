@@ -18,6 +18,9 @@ class PimConfig:
     num_elite: int = 15  # Nelite: CMA-ES parents (option CMA_mu), at most population_size
     sigma_x_m: float = 0.0003  # Σx: assumed std of the true nominal pose about the perceived one (m)
     sigma_y_m: float = 0.0003  # Σy: same along y (m)
+    # Σθ: assumed std of the board's true yaw about the perceived one (rad). 0: PIM searches
+    # the offset (x, y), as in the paper; > 0: the pose (x, y, θ) (docs/PARTS.md, "Yaw").
+    sigma_yaw_rad: float = 0.0
     # Give up when the best pose found has an estimated success probability below this.
     uninsertable_probability_threshold: float = 0.035
     # Samples whose feasible-region centres are scored to start CMA-ES (the nominal pose
@@ -91,6 +94,7 @@ class PimConfig:
             [self.sigma_x_m, self.sigma_y_m],
             "sigma_x_m, sigma_y_m in [0, 0.01] m",
         )
+        Check(0 <= self.sigma_yaw_rad <= 0.1, f"{path}.sigma_yaw_rad", self.sigma_yaw_rad, "in [0, 0.1] rad")
         budget = self.rejection_budget_per_sample
         Check(budget <= 1000, f"{path}.rejection_budget_per_sample", budget, "<= 1000")
         Check(self.cma_sigma0_per_tolerance > 0, f"{path}.cma_sigma0_per_tolerance", self.cma_sigma0_per_tolerance, "> 0")

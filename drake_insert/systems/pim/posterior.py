@@ -13,6 +13,14 @@ PIM estimates P(x) = P(x feasible | every failed pose infeasible) with samples f
 prior (e ~ N(0, diag(sigma_x², sigma_y²)), d ~ DefectModel) that are consistent with the
 history, and maximizes it with CMA-ES. Baselines: a Gaussian random policy, an
 Archimedean spiral, and a dense-grid maximizer of the same posterior (the reference).
+
+Yaw (sigma_yaw_rad > 0): the board may also be turned, by phi ~ N(0, sigma_yaw²) about its
+perceived frame, so that its true holes are at e + R(phi) p_k, and the poses are
+(x, y, theta): pin k's tip lands at (x, y) + R(theta)(p_k + d_k). A sample's board error is
+then (e_x, e_y, phi), and its "tip offsets" are the pins in S and the true holes,
+(p_k + d_k, e + R(phi) p_k) packed as (N, num_pins, 4); every pin is kept (turning moves
+straight pins differently). With sigma_yaw_rad = 0 nothing of this runs: the arrays, the
+random streams and the arithmetic are those of the translation-only PIM.
 """
 
 import math
@@ -27,6 +35,7 @@ from drake_insert.cell.components import (
     DefectModel,
     UniformTolerance,
     pin_tolerances_m,
+    rotate_xy,
 )
 from drake_insert.systems.pim.config import PimConfig
 
@@ -43,18 +52,51 @@ class ToleranceModel:
     defects: DefectModel
     num_pins: int
     bendable: np.ndarray | None = None
+    # The board's yaw error std (rad); > 0: poses and board errors are (x, y, theta).
+    sigma_yaw_rad: float = 0.0
+    nominal_pin_xy_m: np.ndarray | None = None  # (num_pins, 2) p_k, needed with yaw
+
+    @property
+    def yaw(self) -> bool:
+        """Whether the model has a yaw error (poses and board errors of 3 values)."""
+        return self.sigma_yaw_rad > 0
+
+    @property
+    def pose_dim(self) -> int:
+        return 3 if self.yaw else 2
+
+    @property
+    def sigma_pose(self) -> np.ndarray:
+        """(pose_dim,) the prior std of the board error: sigma_x, sigma_y[, sigma_yaw]."""
+        sigma = np.asarray(self.sigma_xy_m, float)
+        return np.append(sigma, self.sigma_yaw_rad) if self.yaw else sigma
 
     @property
     def exchangeable(self) -> bool:
-        """Whether the pins are interchangeable (one delta, all bendable), so that a
+        """Whether the pins are interchangeable (one delta, all bendable, no yaw), so that a
         sample's pins can be reordered and its straight pins merged."""
-        return UniformTolerance(self.delta_m) is not None and (self.bendable is None or bool(np.all(self.bendable)))
+        uniform = UniformTolerance(self.delta_m) is not None
+        return uniform and not self.yaw and (self.bendable is None or bool(np.all(self.bendable)))
 
     def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """n prior samples: board errors e (n, 2) and pin offsets d (n, num_pins, 2)."""
+        """n prior samples: board errors e (n, 2), or (e, phi) (n, 3) with yaw, and pin
+        offsets d (n, num_pins, 2). The yaw is drawn last, so the other draws are the same."""
         board_error_m = rng.standard_normal((n, 2)) * self.sigma_xy_m
         d = self.defects.sample_pin_offsets_m(self.num_pins, rng, size=n)
+        if self.yaw:
+            board_error_m = np.column_stack([board_error_m, rng.standard_normal(n) * self.sigma_yaw_rad])
         return board_error_m, d if self.bendable is None else d * self.bendable[:, None]
+
+    def tip_offsets(self, board_error_m: np.ndarray, pin_offsets_m: np.ndarray) -> np.ndarray:
+        """What feasibility needs of samples (e, d): c = d - e (n, K, 2) (tip_offsets), or
+        with yaw the pins p_k + d_k and the true holes e + R(phi) p_k as (n, K, 4), float32."""
+        if not self.yaw:
+            return tip_offsets(board_error_m, pin_offsets_m)
+        assert self.nominal_pin_xy_m is not None, "a yaw model needs the pin positions"
+        p = self.nominal_pin_xy_m[: pin_offsets_m.shape[1]]
+        phi = board_error_m[:, 2:3]
+        holes = board_error_m[:, None, :2] + rotate_xy(p[None], phi)
+        return np.concatenate([p + pin_offsets_m, holes], axis=-1).astype(np.float32)
 
     def delta2_per_pin(self, num_pins: int, dtype: np.dtype[np.floating[Any]]) -> np.ndarray:
         """(num_pins,) delta_k² of the first num_pins pins, in dtype."""
@@ -64,9 +106,10 @@ class ToleranceModel:
         return (np.asarray(self.delta_m, float) ** 2).astype(dtype)[:num_pins]
 
     def board_error_log_density(self, board_error_m: np.ndarray) -> np.ndarray:
-        """Unnormalized log prior density of board errors (n, 2); axes with sigma 0 are
-        held at 0 by every move, so they are left out."""
-        scale = np.where(self.sigma_xy_m > 0, self.sigma_xy_m, 1.0)
+        """Unnormalized log prior density of board errors (n, 2) (or (n, 3) with yaw); axes
+        with sigma 0 are held at 0 by every move, so they are left out."""
+        sigma = self.sigma_pose
+        scale = np.where(sigma > 0, sigma, 1.0)
         return cast(np.ndarray, -0.5 * np.sum((board_error_m / scale) ** 2, axis=-1))
 
     def feasible(self, xy_m: np.ndarray, tip_offsets_m: np.ndarray) -> np.ndarray:
@@ -74,7 +117,10 @@ class ToleranceModel:
         (N, num_pins, 2). This is components.feasible_offsets with the board error folded
         into c, evaluated pin by pin on contiguous (M, N) arrays: numpy reductions over the
         short pin and xy axes are several times slower. Every probability and consistency
-        test goes through here, so they agree to the last bit. Computed in the dtype of c."""
+        test goes through here, so they agree to the last bit. Computed in the dtype of c.
+        With yaw: poses (M, 3) and the packed (N, num_pins, 4) of tip_offsets (_feasible_yaw)."""
+        if tip_offsets_m.shape[-1] == 4:
+            return self._feasible_yaw(xy_m, tip_offsets_m)
         dtype = tip_offsets_m.dtype
         xy = np.asarray(xy_m, dtype=dtype)
         x, y = xy[:, 0:1], xy[:, 1:2]
@@ -89,6 +135,23 @@ class ToleranceModel:
             np.multiply(dy, dy, out=dy)
             np.add(dx, dy, out=dx)
             ok &= np.less_equal(dx, delta2[k], out=inside)
+        return ok
+
+    def _feasible_yaw(self, pose: np.ndarray, packed: np.ndarray) -> np.ndarray:
+        """feasible with yaw: pin k's tip at (x, y) + R(theta) s_k against its hole h_k, for
+        poses (M, 3) (a 2-column pose has theta 0) and packed (s_k, h_k) (N, K, 4)."""
+        dtype = packed.dtype
+        pose = np.asarray(pose, float).reshape(len(pose), -1)
+        theta = pose[:, 2:3] if pose.shape[1] > 2 else np.zeros((len(pose), 1))
+        x, y = pose[:, 0:1].astype(dtype), pose[:, 1:2].astype(dtype)
+        c, s = np.cos(theta).astype(dtype), np.sin(theta).astype(dtype)
+        ok = np.ones((len(pose), packed.shape[0]), dtype=bool)
+        delta2 = self.delta2_per_pin(packed.shape[1], dtype)
+        for k in range(packed.shape[1]):
+            sx, sy, hx, hy = (np.ascontiguousarray(packed[:, k, i]) for i in range(4))
+            dx = x + (c * sx - s * sy) - hx
+            dy = y + (s * sx + c * sy) - hy
+            ok &= dx * dx + dy * dy <= delta2[k]
         return ok
 
     def consistent(self, tip_offsets_m: np.ndarray, failed_xy_m: np.ndarray) -> np.ndarray:
@@ -118,8 +181,8 @@ class TolerancePosterior:
     num_samples: int
     rejection_budget_per_sample: float
     num_move_sweeps: int
-    move_step_m: np.ndarray  # (2,) random-walk std of the board-error move
-    board_error_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (N, 2) e
+    move_step_m: np.ndarray  # (2,) (or (3,) with yaw) random-walk std of the board-error move
+    board_error_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (N, 2) e, or (N, 3) (e, phi)
     # (N, num_pins, 2) d, each row's bent pins first (pins are exchangeable).
     pin_offsets_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
     # (N, K, 2) c = d - e over the first K pins, K = 1 + the most bent pins of any sample:
@@ -133,25 +196,43 @@ class TolerancePosterior:
         delta = pin_tolerances_m(component, board)
         uniform = UniformTolerance(delta)
         bendable = component.bendable() if component.pegs else None
-        model = ToleranceModel(delta if uniform is None else uniform, config.sigma_xy_m, defects, component.num_pins, bendable)
+        model = ToleranceModel(
+            delta if uniform is None else uniform,
+            config.sigma_xy_m,
+            defects,
+            component.num_pins,
+            bendable,
+            sigma_yaw_rad=config.sigma_yaw_rad,
+            nominal_pin_xy_m=component.nominal_pin_xy_m() if config.sigma_yaw_rad > 0 else None,
+        )
         return cls(
             model=model,
             num_samples=int(config.num_samples),
             rejection_budget_per_sample=config.rejection_budget_per_sample,
             num_move_sweeps=int(config.num_move_sweeps),
-            move_step_m=config.move_step_per_sigma * config.sigma_xy_m,
+            move_step_m=config.move_step_per_sigma * model.sigma_pose,
         )
 
     def reset(self, rng: np.random.Generator) -> None:
         """Forgets the history and draws num_samples from the prior."""
         self._set_samples(*self.model.sample(self.num_samples, rng))
-        self.failed_xy_m = np.zeros((0, 2))
+        self.failed_xy_m = np.zeros((0, self.model.pose_dim))
         self.exhausted = False
 
+    def poses(self, xy_m: np.ndarray) -> np.ndarray:
+        """Poses (F, pose_dim) from offsets (F, 2) or poses (F, 3): a missing yaw is 0; a
+        translation-only model reads the offsets."""
+        xy = np.asarray(xy_m, float)
+        xy = xy.reshape(1, -1) if xy.ndim == 1 else xy.reshape(-1, xy.shape[-1])
+        dim = self.model.pose_dim
+        if xy.shape[1] == dim:
+            return xy
+        return xy[:, :dim] if xy.shape[1] > dim else np.column_stack([xy, np.zeros((len(xy), dim - xy.shape[1]))])
+
     def condition(self, failed_xy_m: np.ndarray, rng: np.random.Generator) -> None:
-        """Adds failed poses (F, 2) to the history, drops the samples they contradict and
-        refills the set to num_samples."""
-        failed_xy_m = np.asarray(failed_xy_m, float).reshape(-1, 2)
+        """Adds failed poses (F, 2) (or (F, 3) with yaw) to the history, drops the samples
+        they contradict and refills the set to num_samples."""
+        failed_xy_m = self.poses(failed_xy_m)
         self.failed_xy_m = np.vstack([self.failed_xy_m, failed_xy_m])
         keep = self.model.consistent(self.tip_offsets_m, failed_xy_m)
         e, d = self.board_error_m[keep], self.pin_offsets_m[keep]
@@ -161,10 +242,11 @@ class TolerancePosterior:
         self.exhausted = len(e) == 0
 
     def success_probability(self, xy_m: np.ndarray) -> np.ndarray:
-        """Estimated P(success) at poses (..., 2): the fraction of history-consistent
-        samples for which the pose is feasible (exactly 0 at every failed pose)."""
+        """Estimated P(success) at poses (..., 2) (or (..., 3) with yaw): the fraction of
+        history-consistent samples for which the pose is feasible (exactly 0 at every
+        failed pose)."""
         xy = np.asarray(xy_m, float)
-        flat = xy.reshape(-1, 2)
+        flat = xy.reshape(-1, xy.shape[-1])
         if self.exhausted or len(flat) == 0:
             return np.zeros(xy.shape[:-1])
         chunk = max(1, 2**20 // max(1, len(self.board_error_m)))  # keeps (M, N) temporaries ~8 MB
@@ -175,7 +257,14 @@ class TolerancePosterior:
 
     def feasible_region_centres_m(self, index: np.ndarray) -> np.ndarray:
         """(len(index), 2) a central pose of the feasible set of samples `index`: the
-        bounding-box centre of their hole discs (centres -c_k); e itself without bent pins."""
+        bounding-box centre of their hole discs (centres -c_k); e itself without bent pins.
+        With yaw (len(index), 3): the same at theta = phi, the sample's board yaw."""
+        if self.model.yaw:
+            packed = self.tip_offsets_m[index].astype(float)
+            phi = self.board_error_m[index, 2]
+            centres = packed[..., 2:] - rotate_xy(packed[..., :2], phi[:, None])
+            xy = 0.5 * (centres.min(axis=1) + centres.max(axis=1))
+            return np.column_stack([xy, phi])
         centres = -self.tip_offsets_m[index].astype(float)
         return cast(np.ndarray, 0.5 * (centres.min(axis=1) + centres.max(axis=1)))
 
@@ -211,9 +300,9 @@ class TolerancePosterior:
         return (counts / n).reshape(shape)
 
     def _set_samples(self, board_error_m: np.ndarray, pin_offsets_m: np.ndarray) -> None:
-        if not self.model.exchangeable:  # pins with their own delta keep their order, all of them
+        if not self.model.exchangeable:  # pins with their own delta (or turned) keep their order, all of them
             self.board_error_m, self.pin_offsets_m = board_error_m, pin_offsets_m
-            self.tip_offsets_m = tip_offsets(board_error_m, pin_offsets_m)
+            self.tip_offsets_m = self.model.tip_offsets(board_error_m, pin_offsets_m)
             return
         bent = (pin_offsets_m[..., 0] != 0.0) | (pin_offsets_m[..., 1] != 0.0)
         order = np.argsort(~bent, axis=1)  # bent pins first
@@ -230,7 +319,7 @@ class TolerancePosterior:
             batch = min(budget, max(64, 4 * (self.num_samples - len(e))))
             e_new, d_new = self.model.sample(batch, rng)
             budget -= len(e_new)
-            ok = np.flatnonzero(self.model.consistent(tip_offsets(e_new, d_new), self.failed_xy_m))
+            ok = np.flatnonzero(self.model.consistent(self.model.tip_offsets(e_new, d_new), self.failed_xy_m))
             ok = ok[: self.num_samples - len(e)]
             e, d = np.concatenate([e, e_new[ok]]), np.concatenate([d, d_new[ok]])
         return e, d
@@ -252,7 +341,7 @@ class TolerancePosterior:
         e_new = e + rng.standard_normal(e.shape) * self.move_step_m
         log_ratio = self.model.board_error_log_density(e_new) - self.model.board_error_log_density(e)
         accept = np.log(rng.random(len(e))) < log_ratio
-        accept &= self.model.consistent(tip_offsets(e_new, d), self.failed_xy_m)
+        accept &= self.model.consistent(self.model.tip_offsets(e_new, d), self.failed_xy_m)
         return np.where(accept[:, None], e_new, e)
 
     def _move_one_pin(self, e: np.ndarray, d: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -264,5 +353,5 @@ class TolerancePosterior:
         d_new[np.arange(len(e)), pin] = redrawn
         if self.model.bendable is not None:
             d_new[np.arange(len(e)), pin] *= self.model.bendable[pin][:, None]
-        accept = self.model.consistent(tip_offsets(e, d_new), self.failed_xy_m)
+        accept = self.model.consistent(self.model.tip_offsets(e, d_new), self.failed_xy_m)
         return np.where(accept[:, None, None], d_new, d)

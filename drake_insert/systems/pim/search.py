@@ -22,15 +22,15 @@ from drake_insert.systems.pim.posterior import TolerancePosterior
 
 
 class _EliteCmaParameters(purecma.CMAESParameters):
-    """The strategy parameters of cma's `purecma.CMAES` for PIM's 2-D search with
+    """The strategy parameters of cma's `purecma.CMAES` for PIM's 2-D (or, with yaw, 3-D) search with
     `num_elite` parents out of `popsize` samples (purecma itself always takes popsize/2):
     purecma's own weights and learning rates for mu = num_elite, computed as for
     2 * num_elite samples, then the population widened to popsize with zero weights and
     the two population-dependent constants (step-size damping, eigen-decomposition gap)
     recomputed for popsize with purecma's formulas."""
 
-    def __init__(self, popsize: int, num_elite: int):
-        super().__init__(2, 2 * num_elite)
+    def __init__(self, popsize: int, num_elite: int, dimension: int = 2):
+        super().__init__(dimension, 2 * num_elite)
         n = self.dimension
         self.lam = popsize
         self.weights: list[float] = (self.weights + [0.0] * popsize)[:popsize]
@@ -57,8 +57,9 @@ class _PosteriorPolicy(abc.ABC):
         self._pending_failures_m = []
 
     def report_failure(self, xy_m: np.ndarray, wrench: AveragedWrench | None = None) -> None:
-        """Pass/fail: the wrench, if any, is not used (ContactPimPolicy uses it)."""
-        self._pending_failures_m.append(np.asarray(xy_m, float).reshape(2).copy())
+        """Pass/fail: the wrench, if any, is not used (ContactPimPolicy uses it). xy_m: the
+        offset (2,), or the pose (x, y, theta) of a turned attempt."""
+        self._pending_failures_m.append(self.posterior.poses(xy_m)[0].copy())
 
     def report_success(self, xy_m: np.ndarray) -> None:
         """The task inserted at xy. With prior_update "online", Σ (for the next tasks) is
@@ -66,13 +67,13 @@ class _PosteriorPolicy(abc.ABC):
         Σ² = (n0 Σ0² + Σ_i x_i²) / (n0 + n), clipped to [floor, ceiling]."""
         if self.config.prior_update != "online":
             return
-        self._inserted_xy_m.append(np.asarray(xy_m, float).reshape(2).copy())
+        self._inserted_xy_m.append(np.asarray(xy_m, float).reshape(-1)[:2].copy())
         n0, n = self.config.prior_pseudo_tasks, len(self._inserted_xy_m)
         mean_square = np.sum(np.square(self._inserted_xy_m), axis=0)
         sigma2 = (n0 * self.config.sigma_xy_m**2 + mean_square) / (n0 + n)
         sigma = np.clip(np.sqrt(sigma2), self.config.sigma_floor_m, self.config.sigma_ceiling_m)
         self.posterior.model.sigma_xy_m = sigma
-        self.posterior.move_step_m = self.config.move_step_per_sigma * sigma
+        self.posterior.move_step_m = self.config.move_step_per_sigma * self.posterior.model.sigma_pose
 
     @property
     def sigma_xy_m(self) -> np.ndarray:
@@ -93,17 +94,18 @@ class _PosteriorPolicy(abc.ABC):
     def belief_points_m(self) -> np.ndarray:
         """(N, 2) the feasible-region centre of each history-consistent sample, as of the
         last propose() (for viewers: it conditions on nothing, so it changes no state)."""
-        return self.posterior.feasible_region_centres_m(np.arange(len(self.posterior.board_error_m)))
+        return self.posterior.feasible_region_centres_m(np.arange(len(self.posterior.board_error_m)))[:, :2]
 
     def propose(self) -> Proposal:
         self._condition_on_pending()
         if self.posterior.exhausted:
             return Proposal(np.zeros(2), 0.0, True)
-        xy_m, p = self._maximize()
-        ok = self.posterior.model.feasible(np.array([xy_m, np.zeros(2)]), self.posterior.tip_offsets_m)
+        pose, p = self._maximize()
+        nominal = np.zeros(len(pose))
+        ok = self.posterior.model.feasible(np.array([pose, nominal]), self.posterior.tip_offsets_m)
         if self._nominal_is_as_good(ok[0], ok[1]):
-            xy_m, p = np.zeros(2), float(np.mean(ok[1]))  # = success_probability(0)
-        return Proposal(xy_m, p, p < self.config.uninsertable_probability_threshold)
+            pose, p = nominal, float(np.mean(ok[1]))  # = success_probability(0)
+        return PoseProposal(pose, p, p < self.config.uninsertable_probability_threshold)
 
     def _nominal_is_as_good(self, ok_xy: np.ndarray, ok_nominal: np.ndarray) -> bool:
         """Whether the nominal pose has some support and xy is not significantly better,
@@ -123,6 +125,13 @@ class _PosteriorPolicy(abc.ABC):
             self._pending_failures_m = []
 
 
+def PoseProposal(pose: np.ndarray, p: float, uninsertable: bool, insertable_probability: float = math.nan) -> Proposal:
+    """A proposal from a pose (x, y) or (x, y, theta)."""
+    pose = np.asarray(pose, float).reshape(-1)
+    yaw = float(pose[2]) if len(pose) > 2 else 0.0
+    return Proposal(pose[:2].copy(), p, uninsertable, insertable_probability, yaw_rad=yaw)
+
+
 class PimPolicy(_PosteriorPolicy):
     """PIM: argmax over x of the sampled eq. (4), found with CMA-ES.
 
@@ -137,8 +146,13 @@ class PimPolicy(_PosteriorPolicy):
 
     def __init__(self, config: PimConfig, component: ComponentSpec, board: BoardSpec, defects: DefectModel):
         self.sigma0_m = config.cma_sigma0_per_tolerance * tolerance_m(component, board)
+        # With yaw the search is 3-D; its step in theta turns the farthest pin by sigma0.
+        self.step = np.full(2, self.sigma0_m)
+        if config.sigma_yaw_rad > 0:
+            r_max = float(np.max(np.linalg.norm(component.nominal_pin_xy_m(), axis=1), initial=0.0))
+            self.step = np.append(self.step, self.sigma0_m / max(r_max, self.sigma0_m))
         popsize = int(config.population_size)
-        self._cma_parameters = _EliteCmaParameters(popsize, int(min(config.num_elite, popsize)))
+        self._cma_parameters = _EliteCmaParameters(popsize, int(min(config.num_elite, popsize)), len(self.step))
         super().__init__(config, TolerancePosterior.FromConfig(config, component, board, defects))
 
     def _normal(self, mean: float, std: float) -> float:
@@ -149,16 +163,18 @@ class PimPolicy(_PosteriorPolicy):
         post = self.posterior
         n_cand = min(self.config.num_candidates, len(post.board_error_m))
         chosen = self.rng.choice(len(post.board_error_m), size=n_cand, replace=False)
-        candidates = np.vstack([np.zeros((1, 2)), post.feasible_region_centres_m(chosen)])
+        dim = len(self.step)
+        candidates = np.vstack([np.zeros((1, dim)), post.feasible_region_centres_m(chosen)])
         p = post.success_probability(candidates)
         best = int(np.argmax(p))
         best_xy, best_p = candidates[best], float(p[best])
         x0 = best_xy
-        es = purecma.CMAES([0.0, 0.0], 1.0, popsize=self._cma_parameters.lam, randn=self._normal)
+        es = purecma.CMAES([0.0] * dim, 1.0, popsize=self._cma_parameters.lam, randn=self._normal)
         es.params = self._cma_parameters
+        step = self.sigma0_m if dim == 2 else self.step  # the scalar keeps the 2-D arithmetic bit for bit
         for generation in range(self.config.num_generations):
             z = es.ask()
-            xy = x0 + self.sigma0_m * np.array(z)
+            xy = x0 + step * np.array(z)
             p = post.success_probability(xy)
             i = int(np.argmax(p))
             if p[i] > best_p:
@@ -186,6 +202,8 @@ class GreedyReferencePolicy(_PosteriorPolicy):
         num_samples: int = 20000,
         grid_spacing_m: float = 2e-5,
     ):
+        if config.sigma_yaw_rad > 0:
+            raise ValueError("policy greedy: its dense grid is over (x, y); expected pim.sigma_yaw_rad = 0")
         ref_config = dataclasses.replace(config, num_samples=num_samples)
         half_width_m = 4.0 * config.sigma_xy_m + defects.rho_max_m + grid_spacing_m
         self.grid_spacing_m = grid_spacing_m

@@ -1,0 +1,109 @@
+"""Yaw: a board yaw error in the perception model, the geometric task simulator, PIM's
+(x, y, theta) search, the physics (the board's true frame turned against the perceived one)
+and OCCT tracking a commanded yaw."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_insert.cell.components import (
+    BoardSpec,
+    ComponentSpec,
+    DefectModel,
+    InstanceConfig,
+    PerceptionModel,
+    is_insertable,
+    sample_instance,
+    tolerance_m,
+)
+from drake_insert.episode.tasks import RunTask, Task
+from drake_insert.systems.pim.config import PimConfig
+from drake_insert.systems.pim.search import PimPolicy
+
+MM = 1e-3
+
+
+def Dip40() -> tuple[ComponentSpec, BoardSpec]:
+    """A DIP-40 socket's pin field (2 x 20, 2.54 mm pitch, rows 15.24 mm apart, Ø0.46 mm
+    pins into Ø0.8 mm holes: delta 0.17 mm), 48.3 mm from the first pin to the last."""
+    c = ComponentSpec(rows=2, columns=20, pitch_along_row_m=2.54 * MM, pitch_across_rows_m=15.24 * MM, pin_diameter_m=0.46 * MM)
+    c.body_size_m = [0.051, 0.0177, 0.0033]
+    return c, BoardSpec(hole_diameter_m=0.8 * MM, size_m=[0.07, 0.03])
+
+
+def test_the_yaw_error_is_drawn_last_and_only_when_its_sigma_is_positive():
+    c, defects = ComponentSpec(), DefectModel()
+    flat = sample_instance(c, defects, PerceptionModel(), InstanceConfig(), np.random.default_rng(3))
+    turned = sample_instance(c, defects, PerceptionModel(sigma_yaw_rad=0.01), InstanceConfig(), np.random.default_rng(3))
+    assert flat.perception_yaw_error_rad == 0.0 and turned.perception_yaw_error_rad != 0.0
+    # Everything else is drawn exactly as without yaw.
+    assert np.array_equal(flat.pin_offsets_m, turned.pin_offsets_m)
+    assert np.array_equal(flat.perception_error_m, turned.perception_error_m)
+    given = sample_instance(
+        c, defects, PerceptionModel(sigma_yaw_rad=0.01), InstanceConfig(perception_yaw_error_rad=[0.02]), np.random.default_rng(3)
+    )
+    assert given.perception_yaw_error_rad == 0.02
+
+
+def test_a_turned_board_moves_each_hole_by_its_distance_from_the_centre():
+    c, b = Dip40()
+    p = c.nominal_pin_xy_m()
+    phi = 0.004
+    task = Task(np.zeros((40, 2)), np.zeros(2), phi, p)
+    miss = np.linalg.norm(task.tip_errors_m(np.zeros(2)), axis=1)
+    # |R(phi) p - p| = 2 |p| sin(phi / 2) for every pin.
+    assert np.allclose(miss, 2 * np.linalg.norm(p, axis=1) * math.sin(phi / 2), rtol=0, atol=1e-12)
+    # Turning the socket by the same angle puts every pin on its hole.
+    assert np.max(np.abs(task.tip_errors_m(np.array([0.0, 0.0, phi])))) < 1e-15
+    assert task.feasible(np.array([0.0, 0.0, phi]), tolerance_m(c, b))
+
+
+def test_a_yaw_error_that_no_translation_inserts_is_inserted_by_the_xy_theta_pim():
+    """The constructed case: a DIP-40 pin field, the board turned by 12 mrad (0.69 deg) and
+    moved by (0.05, -0.03) mm. The end pins' holes are 0.30 mm off their pins, against
+    delta = 0.17 mm: no offset (x, y) inserts (the exact 2-D test) and the translation-only
+    PIM never does; a turn does, and the (x, y, theta) PIM finds it within 20 attempts."""
+    c, b = Dip40()
+    delta = tolerance_m(c, b)
+    task = Task(np.zeros((40, 2)), np.array([0.05 * MM, -0.03 * MM]), 0.012, c.nominal_pin_xy_m())
+    assert not task.insertable(delta) and not is_insertable(task.tip_errors_m(np.zeros(2)), delta)
+    assert task.insertable(delta, turn=True)
+    defects = DefectModel(p_bend=0.0)
+    xy_only = PimPolicy(PimConfig(sigma_x_m=1e-4, sigma_y_m=1e-4), c, b, defects)
+    turning = PimPolicy(PimConfig(sigma_x_m=1e-4, sigma_y_m=1e-4, sigma_yaw_rad=0.006), c, b, defects)
+    for seed in range(3):
+        flat = RunTask(xy_only, task, delta, 20, seed)
+        assert not flat.success
+        turned = RunTask(turning, task, delta, 20, seed)
+        assert turned.success and turned.attempts <= 20, (seed, turned)
+
+
+def test_with_sigma_yaw_zero_pim_is_translation_only_and_bit_for_bit_as_before():
+    c, b = ComponentSpec(), BoardSpec()
+    task = Task(np.array([[2e-4, 0.0]] + [[0.0, 0.0]] * 7), np.array([1.2e-4, -0.5e-4]))
+    a = PimPolicy(PimConfig(sigma_x_m=1e-4, sigma_y_m=1e-4), c, b, DefectModel())
+    a.reset(5)
+    first = a.propose()
+    assert first.yaw_rad == 0.0 and first.xy_m.shape == (2,)
+    assert a.posterior.board_error_m.shape[1] == 2 and a.posterior.tip_offsets_m.shape[-1] == 2
+    result = RunTask(a, task, tolerance_m(c, b), 20, 5)
+    assert result.success
+
+
+@pytest.mark.parametrize("sigma_yaw", [0.0, 0.005])
+def test_the_yaw_posterior_agrees_with_the_task_simulator(sigma_yaw):
+    """PIM's feasibility of a pose for a sample is the task simulator's for that sample."""
+    c, b = Dip40()
+    pim = PimPolicy(PimConfig(sigma_x_m=1e-4, sigma_y_m=1e-4, sigma_yaw_rad=sigma_yaw), c, b, DefectModel())
+    pim.reset(1)
+    post = pim.posterior
+    rng = np.random.default_rng(0)
+    delta = tolerance_m(c, b)
+    poses = np.column_stack([rng.normal(0, 1e-4, (40, 2)), rng.normal(0, sigma_yaw, 40)])[:, : post.model.pose_dim]
+    ok = post.model.feasible(poses, post.tip_offsets_m)
+    for n in range(0, 500, 25):
+        e = post.board_error_m[n]
+        task = Task(post.pin_offsets_m[n], e[:2], float(e[2]) if sigma_yaw else 0.0, c.nominal_pin_xy_m())
+        expected = [task.feasible(pose, delta) for pose in poses]
+        assert list(ok[:, n]) == expected

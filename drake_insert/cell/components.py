@@ -452,21 +452,88 @@ def is_insertable_with_yaw(
     board_error_m: np.ndarray,
     board_yaw_rad: float,
     delta_m: float | np.ndarray,
-    yaw_step_m: float = 5e-6,
+    resolution_m: float = 1e-7,
 ) -> bool:
-    """Whether some offset and yaw (x, y, theta) puts every pin within its delta_k: the 2-D
-    test (discs about minus the tip errors) on a grid of yaws over yaw_window_rad about the
-    board's yaw error, spaced so that no pin moves more than yaw_step_m between two."""
+    """Whether some offset and yaw (x, y, theta) puts every pin within its delta_k, for yaws
+    within yaw_window_rad of the board's yaw error.
+
+    One delta: the radius f(theta) of the smallest circle enclosing the tip errors at theta
+    must reach delta. Each tip moves at most r_s = max |p_k + d_k| per radian, so f is
+    r_s-Lipschitz: an interval of half-width h about theta with f(theta) - r_s h > delta
+    holds no solution. Intervals are halved until a yaw with f <= delta is found or every
+    one is excluded (or narrower than resolution_m of pin motion: then none counts).
+    Per-pin deltas: the 2-D test on a grid of yaws spaced so that no pin moves more than
+    20 resolution_m between two."""
     p = np.asarray(nominal_pin_xy_m, float)
-    w = yaw_window_rad(p, pin_offsets_m, delta_m)
-    r_max = float(np.max(np.linalg.norm(p, axis=1), initial=0.0))
-    if r_max == 0.0:
-        return is_insertable(np.asarray(pin_offsets_m, float) - np.asarray(board_error_m, float), delta_m)
-    n = 2 * int(math.ceil(w * r_max / yaw_step_m)) + 1
-    steps = np.linspace(-w, w, n)
-    yaws = board_yaw_rad + steps[np.argsort(np.abs(steps), kind="stable")]  # the likeliest first
-    tips = np.array([tip_errors_m(p, pin_offsets_m, board_error_m, board_yaw_rad, np.zeros(2), t) for t in yaws])
-    return bool(np.any(discs_intersect_batch(-tips, np.asarray(delta_m, float), stop_at_first=True)))
+    d = np.asarray(pin_offsets_m, float)
+    e = np.asarray(board_error_m, float)
+    w = yaw_window_rad(p, d, delta_m)
+    r_s = float(np.max(np.linalg.norm(p + d, axis=1), initial=0.0))
+    if r_s == 0.0:
+        return is_insertable(d - e, delta_m)
+
+    def tips(theta: float) -> np.ndarray:
+        return tip_errors_m(p, d, e, board_yaw_rad, np.zeros(2), theta)
+
+    # One delta up to round-off (a footprint's drills in mm): the smallest is used.
+    deltas = np.asarray(delta_m, float).reshape(-1)
+    uniform = float(np.min(deltas)) if np.ptp(deltas) <= 1e-12 else None
+    if uniform is None:
+        step = 20 * resolution_m / r_s
+        n = 2 * int(math.ceil(w / step)) + 1
+        steps = np.linspace(-w, w, n)
+        yaws = board_yaw_rad + steps[np.argsort(np.abs(steps), kind="stable")]  # the likeliest first
+        centres = -np.array([tips(t) for t in yaws])
+        return bool(np.any(discs_intersect_batch(centres, np.asarray(delta_m, float), stop_at_first=True)))
+    stack = [(board_yaw_rad, w, smallest_enclosing_radius_hull(tips(board_yaw_rad)))]
+    while stack:
+        theta, half, f = stack.pop()
+        if f <= uniform + 1e-15:
+            return True
+        if f - r_s * half > uniform or r_s * half < resolution_m:
+            continue
+        children = [(theta + s * 0.5 * half, 0.5 * half) for s in (-1.0, 1.0)]
+        scored = [(t, h, smallest_enclosing_radius_hull(tips(t))) for t, h in children]
+        stack.extend(sorted(scored, key=lambda c: -c[2]))  # the smaller radius is searched first
+    return False
+
+
+def smallest_enclosing_radius_hull(points: np.ndarray) -> float:
+    """smallest_enclosing_radius, vectorized over the circles of the convex hull's pairs
+    and triples (the enclosing circle passes through hull points), for tens of points."""
+    pts = np.unique(np.round(np.asarray(points, float), 15), axis=0)
+    if len(pts) <= 1:
+        return 0.0
+    hull = pts
+    if len(pts) > 3:
+        from scipy.spatial import ConvexHull, QhullError
+
+        try:
+            hull = pts[ConvexHull(pts).vertices]
+        except QhullError:  # collinear: the pairs of all points
+            hull = pts
+    i, j = np.triu_indices(len(hull), 1)
+    centres = [0.5 * (hull[i] + hull[j])]
+    radii = [0.5 * np.linalg.norm(hull[i] - hull[j], axis=1)]
+    if len(hull) >= 3:
+        a, b, c = (hull[list(t)] for t in zip(*_Triples(len(hull))))
+        det = 2.0 * (a[:, 0] * (b[:, 1] - c[:, 1]) + b[:, 0] * (c[:, 1] - a[:, 1]) + c[:, 0] * (a[:, 1] - b[:, 1]))
+        ok = np.abs(det) > 1e-30
+        a, b, c, det = a[ok], b[ok], c[ok], det[ok]
+        a2, b2, c2 = (np.sum(v * v, axis=1) for v in (a, b, c))
+        ux = (a2 * (b[:, 1] - c[:, 1]) + b2 * (c[:, 1] - a[:, 1]) + c2 * (a[:, 1] - b[:, 1])) / det
+        uy = (a2 * (c[:, 0] - b[:, 0]) + b2 * (a[:, 0] - c[:, 0]) + c2 * (b[:, 0] - a[:, 0])) / det
+        centre = np.column_stack([ux, uy])
+        centres.append(centre)
+        radii.append(np.linalg.norm(a - centre, axis=1))
+    centre_all, radius_all = np.concatenate(centres), np.concatenate(radii)
+    dist = np.linalg.norm(hull[None, :, :] - centre_all[:, None, :], axis=-1)
+    covers = np.all(dist <= radius_all[:, None] * (1 + 1e-9) + 1e-15, axis=1)
+    return float(np.min(radius_all[covers]))
+
+
+def _Triples(n: int) -> list[tuple[int, int, int]]:
+    return [(i, j, k) for i in range(n) for j in range(i + 1, n) for k in range(j + 1, n)]
 
 
 def feasible_offsets(

@@ -86,7 +86,11 @@ def RunPimBench(
     if feedback == "contact":
         wrench_model = TaskWrenchModel.FromComponent(pim_config.contact, scenario.component, delta_m)
     tasks = SampleTasks(scenario, num_tasks, seed)
-    insertable = np.array([task.insertable(delta_m) for task in tasks], dtype=bool)
+    # With a board yaw error a task is insertable when some (x, y, theta) inserts; the
+    # tasks some (x, y) inserts are counted too (translation_insertable_tasks).
+    turn = scenario.perception.sigma_yaw_rad > 0 or bool(scenario.instance.perception_yaw_error_rad)
+    insertable = np.array([task.insertable(delta_m, turn=turn) for task in tasks], dtype=bool)
+    by_translation = np.array([task.insertable(delta_m) for task in tasks], dtype=bool) if turn else insertable
     task_seeds = [int(np.random.SeedSequence([seed, i]).generate_state(1)[0]) for i in range(num_tasks)]
     show = progress and sys.stderr.isatty()
     out = {}
@@ -98,6 +102,12 @@ def RunPimBench(
             if show:
                 _progress(name, i + 1, num_tasks)
         out[name] = Summarize(results, insertable, max_trials)
+        if turn:
+            out[name]["translation_insertable_tasks"] = int(by_translation.sum())
+            ok = np.array([r.success for r in results])
+            out[name]["success_rate_translation_insertable"] = (
+                float(np.mean(ok[by_translation])) if by_translation.any() else math.nan
+            )
     return out
 
 

@@ -107,3 +107,97 @@ def test_the_yaw_posterior_agrees_with_the_task_simulator(sigma_yaw):
         task = Task(post.pin_offsets_m[n], e[:2], float(e[2]) if sigma_yaw else 0.0, c.nominal_pin_xy_m())
         expected = [task.feasible(pose, delta) for pose in poses]
         assert list(ok[:, n]) == expected
+
+
+def test_occt_turns_the_socket_along_its_axis_to_the_commanded_yaw():
+    """Every knot of a plan to a turned goal has S at the planned position and turned about
+    z_S by the smoothstep's angle; the last knot at the goal's yaw, at rest."""
+    from pydrake.math import RotationMatrix
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from drake_insert.cell.arm import MakeArmPlant
+    from drake_insert.scenario import Scenario
+    from drake_insert.systems.occt.config import OcctConfig, Phase
+    from drake_insert.systems.occt.planner import CartesianPlanner, YawProfile
+
+    scenario = Scenario()
+    plant, _ = MakeArmPlant(scenario.component)
+    config = OcctConfig()
+    planner = CartesianPlanner(plant, config, RotationMatrix())
+    x_a = np.asarray(scenario.board.position_m, float) + np.array([0.0, 0.0, 0.015])
+    q_a, why = planner.inverse_kinematics(x_a, scenario.task.seed_joint_positions_rad)
+    assert q_a is not None, why
+    goal_yaw = 0.012
+    plan = planner.plan(x_a, np.zeros(3), x_a + np.array([0.002, -0.001, 0.0]), Phase.ALIGN, q_a, yaw_goal_rad=goal_yaw)
+    assert plan.feasible, plan.reason
+    yaw, rate = YawProfile(0.0, goal_yaw, config.num_knots, config.time_step_s)
+    context = plant.CreateDefaultContext()
+    frame = plant.GetFrameByName("socket")
+    W = plant.world_frame()
+    for k, q in enumerate(plan.q):
+        plant.SetPositions(context, q)
+        X_WS = plant.CalcRelativeTransform(context, W, frame)
+        assert np.linalg.norm(X_WS.translation() - plan.p_WS_m[k]) <= 1e-9
+        assert np.allclose(X_WS.rotation().matrix(), RotationMatrix.MakeZRotation(yaw[k]).matrix(), atol=1e-9)
+        J = plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, frame, np.zeros(3), W, W)
+        qdot = plan.joint_trajectory.EvalDerivative(plan.times_s[k], 1).ravel()
+        np.testing.assert_allclose(J @ qdot, np.r_[0.0, 0.0, rate[k], plan.v_WS_m_s[k]], atol=1e-9)
+    assert abs(planner.yaw_rad(X_WS.rotation()) - goal_yaw) <= 1e-12 and rate[-1] == 0.0
+
+
+def test_the_station_has_the_true_board_turned_against_the_perceived_one():
+    """With a perception yaw error theta the plant's board (every hole-wall box) is at the
+    true pose, and the socket starts aligned with the perceived board: in S the board's
+    frame is turned by -theta."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    from drake_insert.cell.components import ComponentInstance
+    from drake_insert.cell.models import board_boxes
+    from drake_insert.scenario import LoadScenario
+    from drake_insert.stations.sim import MakeStation
+
+    scenario = LoadScenario("scenarios/paper_cell_point.yaml")
+    theta = 0.02
+    instance = ComponentInstance(np.zeros((8, 2)), np.array([1e-4, 0.0]), theta)
+    station, poses = MakeStation(scenario, instance=instance)
+    scene_graph = station.GetSubsystemByName("scene_graph")
+    inspector = scene_graph.model_inspector()
+    ids = [i for i in inspector.GetAllGeometryIds() if inspector.GetName(i).endswith("board0")]
+    assert len(ids) == 1
+    centre, _, box_yaw = board_boxes(scenario.component, scenario.board)[0]
+    X_WG = inspector.GetPoseInFrame(ids[0])  # anchored: its pose in the world frame
+    X_WB = scenario.board.X_WB()
+    expected = X_WB.multiply(RigidTransform(RollPitchYaw(0.0, 0.0, box_yaw), centre))
+    assert np.allclose(X_WG.GetAsMatrix4(), expected.GetAsMatrix4(), atol=1e-12)
+    # The perceived board, and the socket aligned with it, are turned by theta from the true one.
+    R_BS = X_WB.rotation().inverse().multiply(poses.R_WS).matrix()
+    assert abs(math.atan2(R_BS[1, 0], R_BS[0, 0]) - theta) <= 1e-12
+    R_BP = X_WB.rotation().inverse().multiply(poses.X_WB_perceived.rotation()).matrix()
+    assert abs(math.atan2(R_BP[1, 0], R_BP[0, 0]) - theta) <= 1e-12
+
+
+@pytest.mark.slow
+def test_a_turned_board_that_no_translation_fits_is_inserted_at_the_commanded_yaw():
+    """Full physics (point contact), a DIP-14 socket, the board perceived 30 mrad (1.7 deg)
+    turned: its end pins' holes are 0.26 mm off, against delta = 0.17 mm. The attempt at
+    the perceived pose collides (detected); the one turned by -30 mrad inserts, with OCCT's
+    measured yaw within occt.reached_yaw_tolerance_rad of the command."""
+    from drake_insert.cell.components import ComponentInstance
+    from drake_insert.cell.parts import PartFootprint
+    from drake_insert.episode.run import RunEpisode
+    from drake_insert.scenario import LoadScenario
+    from drake_insert.systems.policy import ScriptedPolicy
+
+    scenario = LoadScenario("scenarios/paper_cell_point.yaml", [f"component.footprint={PartFootprint('dip14_socket')}"])
+    theta = 0.03
+    instance = ComponentInstance(np.zeros((14, 2)), np.zeros(2), theta)
+    task = Task.FromInstance(instance, scenario.component.nominal_pin_xy_m())
+    delta = tolerance_m(scenario.component, scenario.board)
+    assert not task.insertable(delta) and task.insertable(delta, turn=True)
+    policy = ScriptedPolicy([[0.0, 0.0], [0.0, 0.0]], yaws_rad=[0.0, -theta])
+    report = RunEpisode(scenario, policy=policy, instance=instance).report
+    assert report["success"], report["reason"]
+    assert report["attempts"] == 2 and report["collisions"] == 1 and report["collisions_undetected"] == 0
+    assert report["max_contact_force_N"] < 20.0
+    assert abs(report["final_yaw_rad"] + theta) <= scenario.occt.reached_yaw_tolerance_rad
+    assert report["final_xy_error_m"] <= delta

@@ -63,7 +63,7 @@ class CellPoses:
 
     X_WB_true: RigidTransform
     X_WB_perceived: RigidTransform
-    R_WS: RotationMatrix  # socket orientation for insertion: aligned with the board
+    R_WS: RotationMatrix  # socket orientation for insertion: aligned with the perceived board
     p_WS_insert_m: np.ndarray  # nominal insertion pose x* at the perceived board
     p_WS_start_m: np.ndarray  # where the arm starts, above the perceived board
     q_start: np.ndarray
@@ -77,22 +77,28 @@ def ComputeCellPoses(
     arm_plant: MultibodyPlant | None = None,
 ) -> CellPoses:
     """True and perceived board poses, the nominal insertion pose and the start configuration
-    (IK above the perceived board). Raises ScenarioError if the arm cannot reach it."""
+    (IK above the perceived board). Raises ScenarioError if the arm cannot reach it.
+
+    The perceived board frame is the true one moved by the perception error (in B) and
+    turned by its yaw error about z_B; the socket is aligned with the perceived board
+    (R_WS), so a yaw error turns the true holes against the pins."""
     X_WB_true = board.X_WB()
     R_WB = X_WB_true.rotation()
     e_W = R_WB.multiply(np.array([*instance.perception_error_m, 0.0]))
-    X_WB_perceived = RigidTransform(R_WB, X_WB_true.translation() + e_W)
+    yaw = float(instance.perception_yaw_error_rad)
+    R_WB_perceived = R_WB if yaw == 0.0 else R_WB.multiply(RotationMatrix.MakeZRotation(yaw))
+    X_WB_perceived = RigidTransform(R_WB_perceived, X_WB_true.translation() + e_W)
     p_insert = X_WB_perceived.multiply(np.array([0.0, 0.0, -task.insertion_depth_m]))
     p_start = X_WB_perceived.multiply(np.array([0.0, 0.0, task.start_height_above_board_m]))
     if arm_plant is None:
         arm_plant, _ = MakeArmPlant(component)
-    q_start = SolveToolIk(arm_plant, R_WB, p_start, np.array(task.seed_joint_positions_rad))
+    q_start = SolveToolIk(arm_plant, R_WB_perceived, p_start, np.array(task.seed_joint_positions_rad))
     if q_start is None:
         raise ScenarioError(
             f"board.position_m: {list(board.position_m)} cannot be reached by the UR10 with the socket "
             "pointing down; expected a board within the arm's workspace (about 0.3-1.2 m from the base)"
         )
-    return CellPoses(X_WB_true, X_WB_perceived, R_WB, p_insert, p_start, q_start)
+    return CellPoses(X_WB_true, X_WB_perceived, R_WB_perceived, p_insert, p_start, q_start)
 
 
 def SolveToolIk(plant: MultibodyPlant, R_WS: RotationMatrix, p_WS: np.ndarray, q_seed: np.ndarray) -> np.ndarray | None:
@@ -203,6 +209,21 @@ class SocketIk:
         self._x_point = self._ik.AddPositionConstraint(frame_S, [L, 0.0, 0.0], self._W, X_WA, zero, zero)
         self.prog = self._ik.prog()
         self._snopt = SnoptSolver()
+        self._turned_iks: dict[float, SocketIk] = {}
+
+    def _turned(self, yaw_rad: float) -> "SocketIk":
+        """The SNOPT program of S turned by yaw_rad from R_WS, for the fallback (the last
+        few kept)."""
+        key = float(yaw_rad)
+        ik = self._turned_iks.get(key)
+        if ik is None:
+            R = RotationMatrix(self._R_WS_matrix).multiply(RotationMatrix.MakeZRotation(key))
+            ik = SocketIk(self._plant, R, self.method)
+            if len(self._turned_iks) >= 8:
+                self._turned_iks.pop(next(iter(self._turned_iks)))
+            self._turned_iks[key] = ik
+        ik.method = self.method
+        return ik
 
     def _set_target(self, p_WS: np.ndarray) -> None:
         """S's origin at p_A; the z point on A's z line through it, above it; the x point in
@@ -212,23 +233,23 @@ class SocketIk:
         self._z_point.evaluator().set_bounds([p_A[0], p_A[1], p_A[2] + half], [p_A[0], p_A[1], inf])
         self._x_point.evaluator().set_bounds([p_A[0] + half, p_A[1], -inf], [inf, p_A[1], inf])
 
-    def _error_and_jacobian(self, p_WS: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _error_and_jacobian(self, p_WS: np.ndarray, q: np.ndarray, R_WS: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pose error [rotation vector of R_WS·R_WS(q)^T; p_WS - p_WS(q)] and the 6×nq spatial
         Jacobian [J_w; J_v] of S's origin (q̇ = v for this arm), all in W."""
         self._plant.SetPositions(self._context, q)
         X = self._plant.CalcRelativeTransform(self._context, self._W, self._frame_S)
         err = np.empty(6)
-        err[:3] = RotationVector(self._R_WS_matrix @ X.rotation().matrix().T)
+        err[:3] = RotationVector(R_WS @ X.rotation().matrix().T)
         err[3:] = p_WS - X.translation()
         J = self._plant.CalcJacobianSpatialVelocity(
             self._context, JacobianWrtVariable.kV, self._frame_S, np.zeros(3), self._W, self._W
         )
         return err, J
 
-    def _newton(self, p_WS: np.ndarray, q: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray] | None:
-        """(q, J(q)) with the pose error below CONVERGED_M, or None."""
+    def _newton(self, p_WS: np.ndarray, q: np.ndarray, iterations: int, R_WS: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """(q, J(q)) with the pose error (to S at p_WS and R_WS) below CONVERGED_M, or None."""
         for i in range(iterations + 1):
-            err, J = self._error_and_jacobian(p_WS, q)
+            err, J = self._error_and_jacobian(p_WS, q, R_WS)
             if max(abs(err)) <= self.CONVERGED_M:
                 return q, J
             if i == iterations:
@@ -242,15 +263,20 @@ class SocketIk:
             q = q + dq
         return None
 
-    def solve(self, p_WS: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, str]:
-        """Returns (q, J(q), "") or (None, None, why)."""
-        found = self._newton(p_WS, q_seed, self.NEWTON_ITERATIONS) if self.method == "newton" else None
+    def solve(
+        self, p_WS: np.ndarray, q_seed: np.ndarray, yaw_rad: float = 0.0
+    ) -> tuple[np.ndarray | None, np.ndarray | None, str]:
+        """Returns (q, J(q), "") or (None, None, why). yaw_rad: S turned by it about its z
+        axis from R_WS (a commanded yaw); the SNOPT fallback then uses a program of its own."""
+        R = self._R_WS_matrix if yaw_rad == 0.0 else self._R_WS_matrix @ RotationMatrix.MakeZRotation(yaw_rad).matrix()
+        found = self._newton(p_WS, q_seed, self.NEWTON_ITERATIONS, R) if self.method == "newton" else None
         if found is None:
-            self._set_target(p_WS)
-            result = self._snopt.Solve(self.prog, q_seed, None)
+            program = self if yaw_rad == 0.0 else self._turned(yaw_rad)
+            program._set_target(p_WS)
+            result = program._snopt.Solve(program.prog, q_seed, None)
             # SNOPT's own status is not trusted either way: its point is accepted iff Newton
             # polishes it to the exact pose (it sometimes stops 1e-8 m or 1e-6 rad short).
-            found = self._newton(p_WS, result.GetSolution(self._ik.q()), self.POLISH_ITERATIONS)
+            found = self._newton(p_WS, result.GetSolution(program._ik.q()), self.POLISH_ITERATIONS, R)
             if found is None:
                 return None, None, f"no pose solution (SNOPT {result.get_solution_result().name})"
         q, J = found

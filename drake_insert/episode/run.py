@@ -267,10 +267,16 @@ def ReportEpisode(scenario: Scenario, built: InsertionDiagram, context, wall_s: 
     force = ForceMetricsFromSamples(times, forces, scenario.sia.collision_threshold_N, detected_times_s=stats.collision_times_s)
     outcome = stats.outcome if stats.outcome != Outcome.RUNNING else Outcome.FAILED
     reason = stats.reason if stats.outcome != Outcome.RUNNING else "sim_time_limit"
-    # Final XY error: the largest horizontal distance of a pin tip from its true hole centre.
-    task = Task.FromInstance(built.instance)
+    # Final XY error: the largest horizontal distance of a pin tip from its true hole centre
+    # (at the last attempt's commanded yaw, which OCCT reaches within occt.reached_yaw_tolerance_rad).
+    task = Task.FromInstance(built.instance, scenario.component.nominal_pin_xy_m())
     p_B = built.poses.X_WB_perceived.inverse().multiply(p_WS[-1]) if len(p_WS) else np.zeros(3)
-    final_xy_error = WorstPinError_m(task, p_B[:2])
+    yaw = stats.attempted_yaw_rad[-1] if stats.attempted_yaw_rad else 0.0
+    final_xy_error = WorstPinError_m(task, p_B[:2] if yaw == 0.0 else np.array([p_B[0], p_B[1], yaw]))
+    # The measured yaw of S about its axis from the perceived board's orientation at the end.
+    q_last = logs["measured_joint_state"].data()[:6, -1] if len(times) else built.poses.q_start
+    R = built.poses.R_WS.matrix().T @ SocketKinematics(built.arm_plant).X_WS(q_last).rotation().matrix()
+    final_yaw = float(np.arctan2(R[1, 0], R[0, 0]))
     infeasible = reason.startswith("infeasible")
     failed = outcome != Outcome.SUCCESS
     # Eq. (5)'s F is the sensor's, as on the robot: the tared F/T reading carries the
@@ -295,6 +301,7 @@ def ReportEpisode(scenario: Scenario, built: InsertionDiagram, context, wall_s: 
         "max_tare_residual_N": stats.max_tare_residual_N,
         "insertion_time_s": stats.t_insert_s,
         "final_xy_error_m": final_xy_error,
+        "final_yaw_rad": final_yaw,
         "max_horizontal_tracking_error_m": _MaxHorizontalDeviation(times, p_WS, mode),
         "reward": reward,
         "sim_time_s": sim_time_s,
@@ -304,6 +311,7 @@ def ReportEpisode(scenario: Scenario, built: InsertionDiagram, context, wall_s: 
         "faults_injected": InjectedFaults(scenario),
         "timeline": timeline,
         "attempted_xy_m": stats.attempted_xy_m,
+        "attempted_yaw_rad": stats.attempted_yaw_rad,
         "collision_times_s": stats.collision_times_s,
         "instance": built.instance.to_dict(),
     }

@@ -88,7 +88,8 @@ class AttemptEnv(gymnasium.Env):
         if "task" in options:
             self._task = options["task"]
         else:
-            self._task = Task.FromInstance(sample_instance(s.component, s.defects, s.perception, s.instance, self.np_random))
+            instance = sample_instance(s.component, s.defects, s.perception, s.instance, self.np_random)
+            self._task = Task.FromInstance(instance, s.component.nominal_pin_xy_m())
         self._delta_m = tolerance_m(s.component, s.board)
         self._tips_m = self._task.pin_offsets_m - self._task.board_error_m  # tip k lands at xy + tips[k]
         self._failed = np.zeros((self.max_attempts, 2))

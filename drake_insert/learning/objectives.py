@@ -219,7 +219,7 @@ def InfeasibleNominalInstance(scenario, seed: int, max_draws: int = 10000):
     rng = np.random.default_rng(seed)
     for _ in range(max_draws):
         instance = sample_instance(scenario.component, scenario.defects, scenario.perception, scenario.instance, rng)
-        task = Task.FromInstance(instance)
+        task = Task.FromInstance(instance, scenario.component.nominal_pin_xy_m())
         if not task.feasible(np.zeros(2), delta) and task.insertable(delta):
             return instance
     raise ValueError(f"defects/perception: no instance in {max_draws} draws has an infeasible but insertable perceived pose")

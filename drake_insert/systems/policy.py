@@ -15,6 +15,7 @@ tasks leaves the diagram as `AdaptationPolicySystem.policy(context)` (the episod
 
 import copy
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,7 +28,11 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_insert.cell.contact_observation import AveragedWrench
 from drake_insert.common.validation import Check, CheckFinite
-from drake_insert.systems.pim.api import AdaptationPolicy, Proposal
+from drake_insert.systems.pim.api import AdaptationPolicy, AttemptedPose, Proposal
+
+# A proposal may turn the socket at most this far from the perceived board (a policy that
+# asks for more is at fault: the perception's yaw error is a few mrad).
+MAX_YAW_RAD = 0.2
 
 
 @dataclass
@@ -57,6 +62,11 @@ class FailedAttempt:
     wrench_samples: int = 0
     wrench_duration_s: float = 0.0  # the readings' time span (samples x sensor period)
     complete: bool = True
+    yaw_rad: float = 0.0  # the failed attempt's yaw (rad)
+
+    def pose(self) -> np.ndarray:
+        """The failed pose as the policy proposed it: (x, y), or (x, y, theta) if turned."""
+        return AttemptedPose(Proposal(np.asarray(self.xy_m, float), math.nan, False, yaw_rad=self.yaw_rad))
 
     def averaged_wrench(self) -> AveragedWrench | None:
         if self.wrench_samples <= 0:
@@ -81,23 +91,28 @@ class ProposalMessage:
     xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
     success_probability: float = float("nan")
     uninsertable: bool = False
+    yaw_rad: float = 0.0  # the socket's yaw about z_S from the perceived nominal orientation
     fault: str = ""  # non-empty: the policy failed (raised, timed out); SIA stops safely
     compute_s: float = 0.0
 
 
 @dataclass
 class ScriptedPolicy:
-    """Proposes a fixed sequence of offsets (then repeats the last); never gives up."""
+    """Proposes a fixed sequence of offsets (then repeats the last), each turned by the yaw
+    of the same index in yaws_rad (none: 0); never gives up."""
 
     offsets_m: list[npt.ArrayLike]
     _index: int = 0
+    yaws_rad: list[float] = field(default_factory=list)
 
     def reset(self, seed: int) -> None:
         self._index = 0
 
     def propose(self) -> Proposal:
-        xy = np.asarray(self.offsets_m[min(self._index, len(self.offsets_m) - 1)], float)
-        return Proposal(xy_m=xy, success_probability=float("nan"), uninsertable=False)
+        i = min(self._index, len(self.offsets_m) - 1)
+        xy = np.asarray(self.offsets_m[i], float)
+        yaw = float(self.yaws_rad[i]) if i < len(self.yaws_rad) else 0.0
+        return Proposal(xy_m=xy, success_probability=float("nan"), uninsertable=False, yaw_rad=yaw)
 
     def report_failure(self, xy_m: np.ndarray, wrench: AveragedWrench | None = None) -> None:
         self._index += 1
@@ -216,7 +231,7 @@ class AdaptationPolicySystem(LeafSystem):
         if report.failures <= current.message.failures_seen or current.message.fault or not report.complete:
             return
         policy = copy.deepcopy(current.policy)
-        xy = np.asarray(report.xy_m, float)
+        xy = report.pose()
         wrench = report.averaged_wrench()
 
         def report_and_propose() -> Proposal:
@@ -248,9 +263,13 @@ class AdaptationPolicySystem(LeafSystem):
         try:
             proposal = propose()
             xy = np.asarray(proposal.xy_m, float).reshape(2)
-            fault = "" if np.all(np.isfinite(xy)) else f"policy proposed a non-finite pose {xy.tolist()}"
+            yaw = float(getattr(proposal, "yaw_rad", 0.0))
+            finite = np.all(np.isfinite(xy)) and math.isfinite(yaw)
+            fault = "" if finite else f"policy proposed a non-finite pose {[*xy.tolist(), yaw]}"
+            if finite and abs(yaw) > MAX_YAW_RAD:
+                fault = f"policy proposed a yaw of {yaw:.4g} rad (at most {MAX_YAW_RAD} rad from the perceived board)"
         except Exception as e:  # a policy bug must end in a safe stop, not a crash
-            proposal, xy, fault = None, np.zeros(2), f"policy raised {type(e).__name__}: {e}"
+            proposal, xy, yaw, fault = None, np.zeros(2), 0.0, f"policy raised {type(e).__name__}: {e}"
         compute_s = time.perf_counter() - start
         if not fault and compute_s > self._timeout_s:
             fault = f"policy timed out ({compute_s:.3f} s > {self._timeout_s} s)"
@@ -261,5 +280,6 @@ class AdaptationPolicySystem(LeafSystem):
             success_probability=float(proposal.success_probability) if proposal else float("nan"),
             uninsertable=bool(proposal.uninsertable) if proposal else False,
             fault=fault,
+            yaw_rad=yaw if not fault else 0.0,
             compute_s=compute_s,
         )

@@ -145,6 +145,7 @@ class EpisodeStats:
     t_insert_s: float = 0.0  # time in INSERT for the final goal
     timeline: list[tuple[float, Mode]] = field(default_factory=list)  # [(t_s, Mode)]
     attempted_xy_m: list[list[float]] = field(default_factory=list)  # offsets tried, in order
+    attempted_yaw_rad: list[float] = field(default_factory=list)  # their yaws (0: not turned)
     collision_times_s: list[float] = field(default_factory=list)  # detection times
     # Largest reading left after a tare, at rest in free air (N): a healthy sensor's is ~0.
     max_tare_residual_N: float = 0.0
@@ -158,6 +159,7 @@ class Memory:
     mode: Mode = Mode.INIT
     goal: CartesianGoal | None = None
     xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    yaw_rad: float = 0.0  # the attempt's yaw (the policy's), carried by each of its goals
     proposal_used: int = -1
     failed: FailedAttempt = field(default_factory=FailedAttempt)
     tare_requests: int = 0
@@ -240,7 +242,12 @@ class SiaLogic:
         m = _copy(memory)
         # Reported at once (SIA counts it), completed with the averaged wrench later.
         m.failed = FailedAttempt(
-            memory.failed.failures + 1, np.array(memory.xy_m, float), w - memory.wrench_zero, 1, complete=False
+            memory.failed.failures + 1,
+            np.array(memory.xy_m, float),
+            w - memory.wrench_zero,
+            1,
+            complete=False,
+            yaw_rad=memory.yaw_rad,
         )
         m.wrench_sum, m.wrench_until_s = w - memory.wrench_zero, t + self.config.wrench_window_s
         m.stats.collisions += 1
@@ -286,7 +293,7 @@ class SiaLogic:
             return self._enter(m, Mode.INSERT, t, goal=(self.approach_pose(memory.xy_m), Phase.INSERT))
         if mode == Mode.INSERT and reached and memory.goal is not None and memory.goal.phase == Phase.INSERT:
             m = _copy(memory)
-            m.goal = CartesianGoal(self.cell.insertion_pose(memory.xy_m), Phase.CONTACT, memory.goal.goal_id + 1)
+            m.goal = CartesianGoal(self.cell.insertion_pose(memory.xy_m), Phase.CONTACT, memory.goal.goal_id + 1, memory.yaw_rad)
             return m
         if mode == Mode.INSERT and reached:
             assert memory.goal is not None  # reached: OCCT reports this goal's id
@@ -315,8 +322,10 @@ class SiaLogic:
             return self._fail(memory, t, "uninsertable")
         m = _copy(memory)
         m.xy_m = np.asarray(proposal.xy_m, float).copy()
+        m.yaw_rad = float(proposal.yaw_rad)
         m.proposal_used = proposal.proposal_id
         m.stats.attempted_xy_m.append(m.xy_m.tolist())
+        m.stats.attempted_yaw_rad.append(m.yaw_rad)
         m.stats.success_probabilities.append(float(proposal.success_probability))
         return self._enter(m, Mode.ALIGN, t, goal=(self.alignment_pose(m.xy_m), Phase.ALIGN))
 
@@ -330,7 +339,7 @@ class SiaLogic:
         if goal is not None:
             p, phase = goal
             next_id = 1 if m.goal is None else m.goal.goal_id + 1
-            m.goal = CartesianGoal(p_WS_m=np.asarray(p, float), phase=phase, goal_id=next_id)
+            m.goal = CartesianGoal(p_WS_m=np.asarray(p, float), phase=phase, goal_id=next_id, yaw_rad=m.yaw_rad)
         m.mode = mode
         m.mode_entered_s = t
         m.stats.timeline.append((t, mode))
@@ -350,6 +359,7 @@ def _copy(memory: Memory) -> Memory:
         memory.stats,
         timeline=list(memory.stats.timeline),
         attempted_xy_m=list(memory.stats.attempted_xy_m),
+        attempted_yaw_rad=list(memory.stats.attempted_yaw_rad),
         collision_times_s=list(memory.stats.collision_times_s),
         success_probabilities=list(memory.stats.success_probabilities),
     )

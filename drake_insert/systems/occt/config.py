@@ -68,6 +68,9 @@ class OcctConfig:
     # than reached_speed_m_s.
     reached_tolerance_m: float = 1e-4
     reached_speed_m_s: float = 0.002
+    # ... and its yaw within this of the goal's: 0.5 mrad turns a pin 25 mm from S's axis
+    # (a DIP-40's end pins) by 12.5 um, a fourteenth of its 0.17 mm tolerance.
+    reached_yaw_tolerance_rad: float = 0.0005
     # A lift (SIA's SAFE retreat) is planned without the measured velocity components that
     # point away from its goal: it must not carry on into the board. From the measured
     # 16 mm/s approach the LQR decelerates at only ~0.27 m/s², pressing 0.5 mm further and
@@ -121,6 +124,12 @@ class OcctConfig:
         Check(1e-3 <= self.goal_poll_period_s <= 0.1, f"{path}.goal_poll_period_s", self.goal_poll_period_s, "in [0.001, 0.1] s")
         Check(self.reached_tolerance_m > 0, f"{path}.reached_tolerance_m", self.reached_tolerance_m, "> 0")
         Check(self.reached_speed_m_s > 0, f"{path}.reached_speed_m_s", self.reached_speed_m_s, "> 0")
+        Check(
+            0 < self.reached_yaw_tolerance_rad <= 0.1,
+            f"{path}.reached_yaw_tolerance_rad",
+            self.reached_yaw_tolerance_rad,
+            "in (0, 0.1] rad",
+        )
         Check(self.latency_model in LATENCY_MODELS, f"{path}.latency_model", self.latency_model, f"one of {LATENCY_MODELS}")
         Check(0 <= self.fixed_latency_s <= 1, f"{path}.fixed_latency_s", self.fixed_latency_s, "in [0, 1] s")
         if self.latency_model == "recorded":

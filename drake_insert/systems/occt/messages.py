@@ -19,12 +19,14 @@ class TrackingState(enum.StrEnum):
 
 @dataclass
 class CartesianGoal:
-    """Where SIA wants S: p_WS at the fixed orientation, the phase that selects the bounds,
-    and an id that changes whenever SIA sends a new goal (only a new id triggers a plan)."""
+    """Where SIA wants S: p_WS at the task's orientation R_WS turned by yaw_rad about z_S,
+    the phase that selects the bounds, and an id that changes whenever SIA sends a new goal
+    (only a new id triggers a plan)."""
 
     p_WS_m: np.ndarray
     phase: Phase
     goal_id: int
+    yaw_rad: float = 0.0
 
 
 @dataclass

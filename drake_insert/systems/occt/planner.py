@@ -9,7 +9,9 @@ trajectory. The QP and IK programs are built once and updated in place at every 
 plan after the configured latency and outputs the released trajectories from its state.
 
 Frames: W world, S the socket frame (pin-tip centre, z up along the pins). p_WS is the
-position of S in W; the orientation R_WS is fixed for the whole task.
+position of S in W; the orientation is R_WS (aligned with the perceived board) turned by the
+goal's yaw about z_S. A move from one yaw to another turns S along a quintic smoothstep
+over the plan's horizon (rest to rest in the angle, like the translation), at every knot.
 """
 
 import dataclasses
@@ -75,14 +77,28 @@ def InfeasiblePlan(
     )
 
 
-def JointVelocity(J: np.ndarray, v_WS: np.ndarray) -> np.ndarray:
-    """q̇ = J^+ [0; v_WS]: S translating at v_WS without rotating."""
+def JointVelocity(J: np.ndarray, v_WS: np.ndarray, w_WS: np.ndarray | None = None) -> np.ndarray:
+    """q̇ = J^+ [w_WS; v_WS]: S translating at v_WS and turning at w_WS (default: not turning)."""
     V_WS = np.zeros(6)
     V_WS[3:] = v_WS
+    if w_WS is not None:
+        V_WS[:3] = w_WS
     try:
         return cast(np.ndarray, np.linalg.solve(J, V_WS))  # J is square and regular where Newton converged
     except np.linalg.LinAlgError:
         return cast(np.ndarray, np.linalg.lstsq(J, V_WS, rcond=None)[0])
+
+
+def YawProfile(yaw0_rad: float, yaw_goal_rad: float, T: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(T+1,) yaw and yaw rate at the knots: a quintic smoothstep from yaw0 to the goal over
+    T steps (zero rate and acceleration at both ends); all zeros without a turn."""
+    if yaw0_rad == yaw_goal_rad:
+        return np.full(T + 1, float(yaw_goal_rad)), np.zeros(T + 1)
+    u = np.arange(T + 1) / T
+    s = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+    ds = 30.0 * u * u * (1.0 - u) ** 2 / (T * dt)
+    delta = yaw_goal_rad - yaw0_rad
+    return yaw0_rad + delta * s, delta * ds
 
 
 class CartesianPlanner:
@@ -120,6 +136,13 @@ class CartesianPlanner:
         q, _, why = self._ik.solve(np.asarray(p_WS_m, float).reshape(3), np.asarray(q_seed, float).reshape(-1))
         return q, why
 
+    def yaw_rad(self, R_WS_measured: RotationMatrix) -> float:
+        """The yaw of a measured socket orientation about z_S from R_WS (atan2 of the
+        relative rotation's x axis; a pure turn about z_S for the orientations OCCT
+        commands)."""
+        R = self._R_WS.matrix().T @ R_WS_measured.matrix()
+        return float(math.atan2(R[1, 0], R[0, 0]))
+
     def qp_program(self, T: int) -> MathematicalProgram:
         """The cached QP program for T steps (built on first use)."""
         return self._qp(T).prog
@@ -141,20 +164,31 @@ class CartesianPlanner:
         phase: str,
         q_seed: npt.ArrayLike,
         t0_s: float = 0.0,
+        yaw0_rad: float = 0.0,
+        yaw_goal_rad: float = 0.0,
     ) -> Plan:
         """Plans from p_WS = p0_m moving at v0_m_s to rest at goal_m, with the bounds of
-        `phase`, IK seeded from q_seed; times are absolute, starting at t0_s. Never raises:
-        any failure is a Plan with feasible=False and the reason."""
+        `phase`, IK seeded from q_seed; times are absolute, starting at t0_s. The yaw of S
+        about its z axis from R_WS goes from yaw0_rad to yaw_goal_rad. Never raises: any
+        failure is a Plan with feasible=False and the reason."""
         start = time.perf_counter()
         try:
-            plan = self._plan(p0_m, v0_m_s, goal_m, phase, q_seed, t0_s)
+            plan = self._plan(p0_m, v0_m_s, goal_m, phase, q_seed, t0_s, yaw0_rad, yaw_goal_rad)
         except Exception as e:  # Drake or solver errors become an infeasible plan, never an exception.
             plan = InfeasiblePlan(f"planner error: {type(e).__name__}: {e}", self._plant.num_positions())
         plan.compute_s = time.perf_counter() - start
         return plan
 
     def _plan(
-        self, p0_m: npt.ArrayLike, v0_m_s: npt.ArrayLike, goal_m: npt.ArrayLike, phase: str, q_seed: npt.ArrayLike, t0_s: float
+        self,
+        p0_m: npt.ArrayLike,
+        v0_m_s: npt.ArrayLike,
+        goal_m: npt.ArrayLike,
+        phase: str,
+        q_seed: npt.ArrayLike,
+        t0_s: float,
+        yaw0_rad: float = 0.0,
+        yaw_goal_rad: float = 0.0,
     ) -> Plan:
         config, nq = self._config, self._plant.num_positions()
         p0, v0, goal = (np.asarray(x, float).reshape(-1) for x in (p0_m, v0_m_s, goal_m))
@@ -165,6 +199,8 @@ class CartesianPlanner:
             return InfeasiblePlan("p0, v0, goal need 3 values and q_seed one per joint", nq)
         if not all(np.all(np.isfinite(x)) for x in (p0, v0, goal, q_seed)) or not math.isfinite(t0_s):
             return InfeasiblePlan("non-finite start state, goal or seed", nq)
+        if not (math.isfinite(yaw0_rad) and math.isfinite(yaw_goal_rad)) or abs(yaw_goal_rad) > math.pi:
+            return InfeasiblePlan(f"yaw goal {yaw_goal_rad} rad: expected a finite angle in [-pi, pi]", nq)
         T, dt = config.num_knots, config.time_step_s
         bounds = config.bounds(phase)
         if phase == Phase.CONTACT:  # the slow contact move takes as long as its speed bound needs
@@ -193,12 +229,14 @@ class CartesianPlanner:
             )
         times = t0_s + dt * np.arange(T + 1)
         p = goal + e
+        yaw, yaw_rate = YawProfile(yaw0_rad, yaw_goal_rad, T, dt)
+        z_S = self._R_WS.matrix()[:, 2]
         q_knots = np.zeros((T + 1, nq))
         qdot_knots = np.zeros((T + 1, nq))
         q_prev, qdot_prev = q_seed, np.zeros(nq)
         for k in range(T + 1):
             # Seed: the previous knot moved on by its velocity (first-order prediction).
-            q, J, why = self._ik.solve(p[k], q_prev + (dt * qdot_prev if k > 0 else 0.0))
+            q, J, why = self._ik.solve(p[k], q_prev + (dt * qdot_prev if k > 0 else 0.0), float(yaw[k]))
             if q is None:
                 where = f"knot {k}/{T}, p_WS = {np.round(p[k], 4).tolist()} m"
                 return InfeasiblePlan(f"IK failed at {where}: {why}", nq, times, p, v, u)
@@ -215,7 +253,7 @@ class CartesianPlanner:
                     v,
                     u,
                 )
-            qdot_knots[k] = qdot_prev = JointVelocity(J, v[k])
+            qdot_knots[k] = qdot_prev = JointVelocity(J, v[k], None if yaw_rate[k] == 0.0 else yaw_rate[k] * z_S)
             q_knots[k] = q_prev = q
         why = self._check_joint_speed(times, q_knots, qdot_knots)
         if why:

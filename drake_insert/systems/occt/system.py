@@ -134,6 +134,12 @@ class Occt(LeafSystem):
         X_WS = self._plant.CalcRelativeTransform(self._plant_context, self._plant.world_frame(), self._frame_S)
         return cast(np.ndarray, X_WS.translation())
 
+    def measured_yaw_rad(self, q: np.ndarray) -> float:
+        """The yaw of S at q about z_S from the task's R_WS."""
+        self._plant.SetPositions(self._plant_context, q)
+        X_WS = self._plant.CalcRelativeTransform(self._plant_context, self._plant.world_frame(), self._frame_S)
+        return self._planner.yaw_rad(X_WS.rotation())
+
     def _measured(self, context: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Measured (q, p_WS, v_WS = J_v q̇)."""
         x = self._measured_port.Eval(context)
@@ -147,11 +153,23 @@ class Occt(LeafSystem):
         return q, p, J_v @ qdot
 
     def _make_pending(
-        self, t: float, goal: CartesianGoal, q: np.ndarray, p: np.ndarray, v: np.ndarray, plan_index: int
+        self,
+        t: float,
+        goal: CartesianGoal,
+        q: np.ndarray,
+        p: np.ndarray,
+        v: np.ndarray,
+        plan_index: int,
+        yaw0_rad: float = 0.0,
     ) -> _Pending:
+        """yaw0_rad: the yaw the last goal commanded; the measured one instead if they differ
+        by more than 1 urad (a turn cut short by a new goal)."""
         if goal.phase == Phase.LIFT and self._config.lift_from_rest:
             v = np.where(v * (goal.p_WS_m - p) < 0.0, 0.0, v)
-        plan = self._planner.plan(p, v, goal.p_WS_m, goal.phase, q, t0_s=t)
+        if goal.yaw_rad != 0.0 or yaw0_rad != 0.0:
+            measured = self.measured_yaw_rad(q)
+            yaw0_rad = measured if abs(measured - yaw0_rad) > 1e-6 else yaw0_rad
+        plan = self._planner.plan(p, v, goal.p_WS_m, goal.phase, q, t0_s=t, yaw0_rad=yaw0_rad, yaw_goal_rad=goal.yaw_rad)
         if goal.goal_id == self._infeasible_goal_id:
             plan = dataclasses.replace(plan, feasible=False, reason="injected fault: planner without solution")
         if self._recorded is not None:
@@ -178,9 +196,10 @@ class Occt(LeafSystem):
 
         new_goal = self._goal_port.Eval(context) if self._goal_port.HasValue(context) else None
         if new_goal is not None and (goal is None or new_goal.goal_id != goal.goal_id):
+            yaw0 = goal.yaw_rad if goal is not None else 0.0
             goal = dataclasses.replace(new_goal, p_WS_m=np.array(new_goal.p_WS_m, float).reshape(3))
             measured = self._measured(context)
-            pending = self._make_pending(t, goal, *measured, old.status.plans)
+            pending = self._make_pending(t, goal, *measured, old.status.plans, yaw0)
         elif t >= next_refresh_s - 1e-9:
             next_refresh_s += self._config.refresh_period_s
             if pending is None and status.state in (TrackingState.TRACKING, TrackingState.REACHED):
@@ -188,7 +207,7 @@ class Occt(LeafSystem):
                 error_m = np.linalg.norm(measured[1] - cartesian.value(t).reshape(3))
                 if error_m > self._config.replan_tracking_error_m:
                     assert goal is not None  # tracking or reached only after a goal
-                    pending = self._make_pending(t, goal, *measured, old.status.plans)
+                    pending = self._make_pending(t, goal, *measured, old.status.plans, goal.yaw_rad)
         if pending is not None and pending is not old.pending:  # a new plan was computed
             # "tracking" the new goal at once, so that a stale "reached" is never reported.
             status = OcctStatus(TrackingState.TRACKING, "", pending.goal_id, status.plans + 1, pending.compute_s)
@@ -200,11 +219,13 @@ class Occt(LeafSystem):
             pending = None
 
         if status.state == TrackingState.TRACKING and pending is None and t >= cartesian.end_time():
-            _, p, v = measured if measured is not None else self._measured(context)
+            q, p, v = measured if measured is not None else self._measured(context)
             assert goal is not None  # tracking only after a goal
+            yaw_ok = abs(self.measured_yaw_rad(q) - goal.yaw_rad) <= self._config.reached_yaw_tolerance_rad
             if (
                 np.linalg.norm(p - goal.p_WS_m) <= self._config.reached_tolerance_m
                 and np.linalg.norm(v) <= self._config.reached_speed_m_s
+                and yaw_ok
             ):
                 status = dataclasses.replace(status, state=TrackingState.REACHED)
 

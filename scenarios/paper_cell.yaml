@@ -23,6 +23,11 @@ defects:
 perception:
   sigma_x_m: 0.0001
   sigma_y_m: 0.0001
+  # The board's yaw error. 0 here, as in the paper (a translation error only). The camera
+  # class above (fiducials found to 0.1 mm, 50 mm apart on the board) has 0.0028 rad
+  # (components.CAMERA_CLASS_SIGMA_YAW_RAD; docs/PARTS.md, "Yaw"); set pim.sigma_yaw_rad
+  # too for PIM to search (x, y, theta).
+  sigma_yaw_rad: 0.0
 # PIM's prior on the true board pose about the perceived one is the camera's calibrated
 # error (perception above). Table I's default 0.3 mm is where SLM starts its search; a
 # prior three times wider than the camera makes PIM search far from the holes (docs/PIM.md).

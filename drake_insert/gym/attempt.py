@@ -85,6 +85,9 @@ class AttemptEnv(gymnasium.Env):
         overrides = tuple(options.get("overrides", ()))
         self._scenario = _Override(self._base, overrides) if overrides else self._base
         s = self._scenario
+        if s.perception.sigma_yaw_rad > 0 or s.instance.perception_yaw_error_rad:
+            # The action is an offset (x, y) and the fast feasibility below is translation-only.
+            raise ValueError("perception.sigma_yaw_rad: the gym's tasks have no board yaw error; expected 0")
         if "task" in options:
             self._task = options["task"]
         else:

@@ -103,6 +103,7 @@ class McapRecorder:
         self._sia, self._policy = sia, policy
         self._tool_pose = tool_pose
         self._cell = cell
+        self._R_WS = R_WS
         self._q_WS = _Quaternion(R_WS)
         self._tick_period_s = config.tick_period_s
         self._joint_state_period_s = config.joint_state_period_s
@@ -175,7 +176,10 @@ class McapRecorder:
             elif proposal.uninsertable:
                 w.text(TOPIC_POLICY_EVENT, t, f"proposal {proposal.proposal_id}: give up after {proposal.failures_seen} failures")
             else:
-                w.pose(TOPIC_PROPOSAL, t, self._cell.insertion_pose(proposal.xy_m).tolist(), self._q_WS)
+                q_WS = self._q_WS
+                if proposal.yaw_rad != 0.0:  # the proposal turns the socket about z_S
+                    q_WS = _Quaternion(self._R_WS.multiply(RotationMatrix.MakeZRotation(proposal.yaw_rad)))
+                w.pose(TOPIC_PROPOSAL, t, self._cell.insertion_pose(proposal.xy_m).tolist(), q_WS)
         stats: EpisodeStats = episode.Eval(sia)
         for t_mode, mode in stats.timeline[self._modes_written :]:
             name = Mode(mode).name

@@ -737,6 +737,7 @@ def _cmd_fig4(args) -> int:
     executor = MakeExecutor(args.executor, args.workers)
     with executor:
         episodes = RunFig4(args.scenario, overrides, runs, args.repeats, args.seed or 0, executor)
+    run_summaries = Fig4Summary(runs, episodes)
     summary = {
         "command": {
             "generations": args.generations,
@@ -748,7 +749,7 @@ def _cmd_fig4(args) -> int:
             "seed": args.seed or 0,
         },
         "horizontal_error_bound_m": 1e-4,
-        "runs": Fig4Summary(runs, episodes),
+        "runs": run_summaries,
     }
     title = (
         f"Fig. 4: S (solid, {args.repeats} repeats) and SIA goals (dotted) relative to x*; generations "
@@ -756,7 +757,7 @@ def _cmd_fig4(args) -> int:
         f"F/T noise {args.noise_N:g} N"
     )
     PlotFig4(episodes, args.figure, title)
-    for label, run in summary["runs"].items():
+    for label, run in run_summaries.items():
         print(
             f"{label:<24} success {run['all_succeeded']}  attempts {run['attempts']}  t_insert {run['insertion_time_s']}  "
             f"max horizontal {run['max_horizontal_tracking_error_m']:.2g} m  sensor F {run['max_sensor_force_N']:.3f} N"

@@ -98,10 +98,14 @@ class AttemptEnv(gymnasium.Env):
         overrides = tuple(options.get("overrides", ()))
         self._scenario = _Override(self._base, overrides) if overrides else self._base
         s = self._scenario
+        if s.perception.sigma_yaw_rad > 0 or s.instance.perception_yaw_error_rad:
+            # The action is an offset (x, y) and the fast feasibility below is translation-only.
+            raise ValueError("perception.sigma_yaw_rad: the gym's tasks have no board yaw error; expected 0")
         if "task" in options:
             self._task = options["task"]
         else:
-            self._task = Task.FromInstance(sample_instance(s.component, s.defects, s.perception, s.instance, self.np_random))
+            instance = sample_instance(s.component, s.defects, s.perception, s.instance, self.np_random)
+            self._task = Task.FromInstance(instance, s.component.nominal_pin_xy_m())
         self._delta_m = pin_tolerances_m(s.component, s.board)  # (num_pins,), as pim-bench
         self._wrench_model = TaskWrenchModel.FromComponent(s.pim.contact, s.component, self._delta_m)
         # RunTask's noise stream for a policy seed, or the environment's generator.

@@ -118,7 +118,8 @@ def test_a_failure_is_observed_with_its_wrench_and_centre_of_pressure():
     np.testing.assert_allclose(observation["contact_cop_m"][0], pins_m[2] + bent[2], atol=1e-12)
     assert observation["contact_normal_force_N"][0] == pytest.approx(force_N)
     np.testing.assert_allclose(observation["contact_wrench_G"][0, :3], [0.0, 0.0, -force_N], atol=1e-12)  # z_G is down
-    assert observation["contact_readings"][0] == 28  # 28 ms at 1 kHz
+    contact = env.scenario.pim.contact  # the calibrated window at the sensor's rate
+    assert observation["contact_readings"][0] == round(contact.window_s * contact.sensor_rate_hz)
     # The board 0.3 mm off: every pin touches, the CoP is inside the pin grid and the second
     # failure fills the second row.
     env.reset(options={"task": _Clean(board_error_m=(0.0003, 0.0))})

@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 import drake_insert.gym
 import drake_insert.gym.attempt
+from drake_insert.cell.contact_observation import WindowReadings
 from drake_insert.episode.run import RunEpisode
 from drake_insert.episode.tasks import Task
 from drake_insert.experiments.pim_bench import RunPimBench
@@ -167,10 +168,9 @@ def test_the_vector_envs_wrenches_are_the_simulators():
     envs = gym.make_vec(drake_insert.gym.ATTEMPT_ID, num_envs=3, vectorization_mode="vector_entry_point")
     envs.reset(seed=0)
     observations, *_ = envs.step({"offset_m": np.full((3, 2), 0.0015), "give_up": np.zeros(3, dtype=np.int64)})
-    assert (
-        observations["contact_mask"][:, 0].tolist() == [1, 1, 1] and observations["contact_readings"][:, 0].tolist() == [28] * 3
-    )
-    assert np.all(np.abs(observations["contact_normal_force_N"][:, 0] - 1.9) < 0.1)
+    assert observations["contact_mask"][:, 0].tolist() == [1, 1, 1]
+    assert observations["contact_readings"][:, 0].tolist() == [WindowReadings(model.config)] * 3
+    assert np.all(np.abs(observations["contact_normal_force_N"][:, 0] - model.config.contact_force_N) < 0.1)
 
 
 def test_options_change_the_part_and_the_regime():

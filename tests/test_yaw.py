@@ -201,3 +201,69 @@ def test_a_turned_board_that_no_translation_fits_is_inserted_at_the_commanded_ya
     assert report["max_contact_force_N"] < 20.0
     assert abs(report["final_yaw_rad"] + theta) <= scenario.occt.reached_yaw_tolerance_rad
     assert report["final_xy_error_m"] <= delta
+
+
+def test_sia_carries_the_proposed_yaw_into_every_goal_and_the_failure_report():
+    """SIA's state machine is unchanged: the attempt's yaw rides along in its align, insert,
+    contact and lift goals and in the failed attempt the policy is told about."""
+    from pydrake.math import RigidTransform
+
+    from drake_insert.systems.occt.messages import CartesianGoal, OcctStatus
+    from drake_insert.systems.policy import ProposalMessage
+    from drake_insert.systems.sia import CellFrame, Memory, Mode, Observation, SiaConfig, SiaLogic
+
+    logic = SiaLogic(SiaConfig(), CellFrame(RigidTransform([0.65, 0.2, 0.1]), 0.0025, 0.0002))
+    proposal = ProposalMessage(proposal_id=0, failures_seen=0, xy_m=np.array([1e-4, 0.0]), yaw_rad=-0.004)
+
+    def obs(m, state="reached"):
+        return Observation(np.array(m.goal.p_WS_m), OcctStatus(state, "", m.goal.goal_id, 1, 0.0), proposal)
+
+    m = Memory(goal=CartesianGoal(np.array([0.65, 0.2, 0.125]), "align", 0))
+    m = logic.decide(m, obs(m, "idle"), 0.0)
+    yaws = [(m.mode, m.goal.yaw_rad)]
+    m = logic.decide(m, obs(m), 0.1)  # aligned: insert
+    yaws.append((m.mode, m.goal.yaw_rad))
+    m = logic.decide(m, obs(m), 0.2)  # above the board: the contact move
+    yaws.append((m.mode, m.goal.yaw_rad))
+    m = logic.check_force(m, np.zeros(6), 0.2)  # the zero after the tare
+    m = logic.check_force(m, np.array([0.0, 0.0, 3.0, 0, 0, 0]), 0.21)  # a collision: lift
+    yaws.append((m.mode, m.goal.yaw_rad))
+    assert [mode for mode, _ in yaws] == [Mode.ALIGN, Mode.INSERT, Mode.INSERT, Mode.SAFE]
+    assert all(yaw == -0.004 for _, yaw in yaws)
+    assert m.failed.yaw_rad == -0.004 and list(m.failed.pose()) == [1e-4, 0.0, -0.004]
+    assert m.stats.attempted_yaw_rad == [-0.004]
+
+
+def test_the_policy_system_passes_the_turned_pose_both_ways():
+    """A proposal's yaw reaches SIA's input, and a failure at a turned pose reaches the
+    policy as (x, y, theta); an unturned one as (x, y), as before."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_insert.systems.policy import AdaptationPolicySystem, FailedAttempt, ScriptedPolicy
+
+    class Recording(ScriptedPolicy):
+        def report_failure(self, xy_m, wrench=None):
+            reported.append(np.asarray(xy_m, float).tolist())
+            super().report_failure(xy_m, wrench)
+
+    reported: list = []
+    policy = Recording([[1e-4, 0.0], [0.0, 2e-4]], yaws_rad=[0.003, 0.0])
+    builder = DiagramBuilder()
+    system = builder.AddSystem(AdaptationPolicySystem(policy, seed=0, period_s=0.01))
+    builder.ExportInput(system.get_input_port(0), "failed")
+    diagram = builder.Build()
+    from pydrake.systems.analysis import Simulator
+
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    diagram.get_input_port(0).FixValue(context, FailedAttempt())
+    simulator.Initialize()
+    first = system.GetOutputPort("proposal").Eval(system.GetMyContextFromRoot(context))
+    assert first.yaw_rad == 0.003 and list(first.xy_m) == [1e-4, 0.0]
+    diagram.get_input_port(0).FixValue(context, FailedAttempt(1, np.array([1e-4, 0.0]), yaw_rad=0.003))
+    simulator.AdvanceTo(0.02)
+    second = system.GetOutputPort("proposal").Eval(system.GetMyContextFromRoot(context))
+    assert second.yaw_rad == 0.0 and list(second.xy_m) == [0.0, 2e-4]
+    diagram.get_input_port(0).FixValue(context, FailedAttempt(2, np.array([0.0, 2e-4])))
+    simulator.AdvanceTo(0.04)
+    assert reported == [[1e-4, 0.0, 0.003], [0.0, 2e-4]]

@@ -10,6 +10,7 @@ horizontal deviation of the vertical moves against the paper's 1e-4 m bound.
 """
 
 import csv
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -166,7 +167,7 @@ def PlotFig4(episodes: Mapping[str, list[dict]], path: str | Path, title: str) -
     axes[3].grid(alpha=0.3, which="both")
     axes[-1].set_xlabel("time (s)")
     fig.legend(*axes[0].get_legend_handles_labels(), ncol=4, fontsize=8, loc="lower center")
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle("\n".join(textwrap.wrap(title, 110)), fontsize=10)
     fig.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
     SaveFigureAtomically(fig, path, dpi=110)
     plt.close(fig)

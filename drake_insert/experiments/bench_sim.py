@@ -1,6 +1,7 @@
 """Real-time factor of the simulated station: free-space motion and an 8-pin press on the
 board surface, with hydroelastic and with point contact (`drake-insert bench --only sim`)."""
 
+import os
 import time
 
 import numpy as np
@@ -65,8 +66,10 @@ def PressCase(scenario: Scenario, duration_s: float = 2.0, press_depth_m: float 
 
 
 def MeasureRtf(scenario: Scenario, case, repeats: int = 3) -> dict:
-    """Median real-time factor of the timed phase of a case over `repeats` fresh simulations."""
-    rtfs, peak_forces = [], []
+    """Median real-time factor of the timed phase of a case over `repeats` fresh simulations:
+    sim time per wall second, and per CPU second of this process (time.process_time), which
+    other processes on a shared machine slow much less than the wall clock."""
+    rtfs, cpu_rtfs, peak_forces = [], [], []
     for _ in range(repeats):
         diagram, _ = MakeStation(scenario)
         traj, end_s, timed_from_s = case(scenario)
@@ -76,11 +79,17 @@ def MeasureRtf(scenario: Scenario, case, repeats: int = 3) -> dict:
         diagram.GetInputPort("tare_request").FixValue(context, [0.0])
         simulator.Initialize()
         simulator.AdvanceTo(timed_from_s)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         simulator.AdvanceTo(end_s)
         rtfs.append((end_s - timed_from_s) / (time.perf_counter() - start))
+        cpu_rtfs.append((end_s - timed_from_s) / max(time.process_time() - cpu_start, 1e-9))
         peak_forces.append(float(np.linalg.norm(diagram.GetOutputPort("contact_force_W").Eval(context))))
-    return {"rtf_median": float(np.median(rtfs)), "rtf_all": rtfs, "final_contact_force_N": float(np.median(peak_forces))}
+    return {
+        "rtf_median": float(np.median(rtfs)),
+        "rtf_all": rtfs,
+        "rtf_cpu_median": float(np.median(cpu_rtfs)),
+        "final_contact_force_N": float(np.median(peak_forces)),
+    }
 
 
 def BenchSim(scenario: Scenario | None = None, repeats: int = 3) -> dict:
@@ -93,12 +102,15 @@ def BenchSim(scenario: Scenario | None = None, repeats: int = 3) -> dict:
         "point": _nominal_scenario(base, "point"),
         "point_fast": _nominal_scenario(LoadScenario(FAST_SCENARIO), "point"),
     }
-    out = {}
+    out = {"load_average_start": list(os.getloadavg())}
     for key, s in cases.items():
         free = MeasureRtf(s, FreeMotionCase, repeats)
         press = MeasureRtf(s, PressCase, repeats)
         out[f"rtf_free_motion_{key}"] = free["rtf_median"]
         out[f"rtf_contact_{key}"] = press["rtf_median"]
+        out[f"rtf_cpu_free_motion_{key}"] = free["rtf_cpu_median"]
+        out[f"rtf_cpu_contact_{key}"] = press["rtf_cpu_median"]
         out[f"press_force_N_{key}"] = press["final_contact_force_N"]
     out["repeats"] = repeats
+    out["load_average_end"] = list(os.getloadavg())
     return out

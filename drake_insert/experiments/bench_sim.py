@@ -4,6 +4,7 @@ the board surface, with hydroelastic and with point contact (`drake-insert bench
 gave, shared with other jobs), and sim time over the process's CPU time (what one core of
 it gives when the job has it to itself)."""
 
+import os
 import time
 
 import numpy as np
@@ -89,7 +90,9 @@ def PressCase(scenario: Scenario, duration_s: float = 2.0, press_depth_m: float 
 
 
 def MeasureRtf(scenario: Scenario, case, repeats: int = 3) -> dict:
-    """Median real-time factor of the timed phase of a case over `repeats` fresh simulations."""
+    """Median real-time factor of the timed phase of a case over `repeats` fresh simulations:
+    sim time per wall second, and per CPU second of this process (time.process_time), which
+    other processes on a shared machine slow much less than the wall clock."""
     rtfs, cpu_rtfs, peak_forces = [], [], []
     for _ in range(repeats):
         diagram, _ = MakeStation(scenario)
@@ -103,7 +106,7 @@ def MeasureRtf(scenario: Scenario, case, repeats: int = 3) -> dict:
         start, cpu_start = time.perf_counter(), time.process_time()
         simulator.AdvanceTo(end_s)
         rtfs.append((end_s - timed_from_s) / (time.perf_counter() - start))
-        cpu_rtfs.append((end_s - timed_from_s) / (time.process_time() - cpu_start))
+        cpu_rtfs.append((end_s - timed_from_s) / max(time.process_time() - cpu_start, 1e-9))
         peak_forces.append(float(np.linalg.norm(diagram.GetOutputPort("contact_force_W").Eval(context))))
     return {
         "rtf_median": float(np.median(rtfs)),
@@ -124,7 +127,7 @@ def BenchSim(scenario: Scenario | None = None, repeats: int = 3, part_overrides=
         "point": _nominal_scenario(base, "point"),
         "point_fast": _nominal_scenario(LoadScenario(FAST_SCENARIO, list(part_overrides)), "point"),
     }
-    out = {}
+    out = {"load_average_start": list(os.getloadavg())}
     for key, s in cases.items():
         free = MeasureRtf(s, FreeMotionCase, repeats)
         press = MeasureRtf(s, PressCase, repeats)
@@ -135,4 +138,5 @@ def BenchSim(scenario: Scenario | None = None, repeats: int = 3, part_overrides=
         out[f"press_force_N_{key}"] = press["final_contact_force_N"]
     out["repeats"] = repeats
     out["num_pins"] = base.component.num_pins
+    out["load_average_end"] = list(os.getloadavg())
     return out

@@ -118,7 +118,8 @@ def test_a_failure_is_observed_with_its_wrench_and_centre_of_pressure():
     np.testing.assert_allclose(observation["contact_cop_m"][0], pins_m[2] + bent[2], atol=1e-12)
     assert observation["contact_normal_force_N"][0] == pytest.approx(force_N)
     np.testing.assert_allclose(observation["contact_wrench_G"][0, :3], [0.0, 0.0, -force_N], atol=1e-12)  # z_G is down
-    assert observation["contact_readings"][0] == 28  # 28 ms at 1 kHz
+    contact = env.scenario.pim.contact  # the readings of the averaging window at the sensor's rate
+    assert observation["contact_readings"][0] == round(contact.window_s * contact.sensor_rate_hz) > 10
     # The board 0.3 mm off: every pin touches, the CoP is inside the pin grid and the second
     # failure fills the second row.
     env.reset(options={"task": _Clean(board_error_m=(0.0003, 0.0))})
@@ -137,12 +138,12 @@ def test_a_failure_is_observed_with_its_wrench_and_centre_of_pressure():
         wrenches.append(noisy.step(_Act())[0]["contact_wrench_G"][0])
     np.testing.assert_array_equal(wrenches[0], wrenches[1])
     assert not np.array_equal(wrenches[0], wrenches[2])
-    assert np.abs(wrenches[0][2] + force_N) < 0.1  # the averaged noise: 1/16 N / sqrt(28) per axis
+    assert np.abs(wrenches[0][2] + force_N) < 0.1  # the averaged noise: 1/16 N / sqrt(readings) per axis
 
 
 def test_the_vector_envs_wrenches_are_the_simulators():
     """AttemptVectorEnv's batched wrench and CoP are contact_observation's, row by row."""
-    from drake_insert.cell.contact_observation import CentreOfPressure, SimulateWrench
+    from drake_insert.cell.contact_observation import CentreOfPressure, SimulateWrench, WindowReadings
     from drake_insert.gym.attempt import CentresOfPressure, SimulateWrenches
 
     scenario = LoadScenario(overrides=NOISELESS)
@@ -167,9 +168,10 @@ def test_the_vector_envs_wrenches_are_the_simulators():
     envs.reset(seed=0)
     observations, *_ = envs.step({"offset_m": np.full((3, 2), 0.0015), "give_up": np.zeros(3, dtype=np.int64)})
     assert (
-        observations["contact_mask"][:, 0].tolist() == [1, 1, 1] and observations["contact_readings"][:, 0].tolist() == [28] * 3
+        observations["contact_mask"][:, 0].tolist() == [1, 1, 1]
+        and observations["contact_readings"][:, 0].tolist() == [WindowReadings(scenario.pim.contact)] * 3
     )
-    assert np.all(np.abs(observations["contact_normal_force_N"][:, 0] - 1.9) < 0.1)
+    assert np.all(np.abs(observations["contact_normal_force_N"][:, 0] - scenario.pim.contact.contact_force_N) < 0.1)
 
 
 def test_options_change_the_part_and_the_regime():
@@ -345,7 +347,7 @@ def test_the_flat_wrapper_for_sb3_maps_actions_and_observations():
     flat, reward, terminated, _, info = env.step(np.array([-0.1, 0.0, -0.5], np.float32))  # 0.4 mm off: fails
     assert (reward, terminated, info["attempts"]) == (-0.02, False, 1)
     assert flat[0] == pytest.approx(-0.1) and flat[40] == 1.0  # offset / scale, then the mask
-    assert flat[100] == pytest.approx(1.0) and flat[-1] == pytest.approx(1 / 20)  # F_n / 1.9 N, attempts / 20
+    assert flat[100] == pytest.approx(1.0) and flat[-1] == pytest.approx(1 / 20)  # F_n / the model's force, attempts / 20
     _, reward, terminated, _, info = env.step(np.array([0.3, 0.0, -0.5], np.float32))  # the true pose
     assert terminated and info["success"] and reward == pytest.approx(-0.02)
     env.reset(options={"task": _Clean()})

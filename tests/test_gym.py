@@ -2,6 +2,8 @@
 rewards on known tasks, the baselines through Attempt-v0 against pim-bench, and
 Insert-v0 reproducing RunEpisode with PIM as the agent."""
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -156,6 +158,25 @@ def test_the_vector_envs_wrenches_are_the_simulators():
     xy = np.full((6, 2), 0.0004)  # 0.4 mm off: a failure for every task
     got = SimulateWrenches(model, offsets, offsets - errors[:, None, :], xy, rng)
     cops, fzs = CentresOfPressure(got, model.lever_arm_m)
+    pegged = dataclasses.replace(model, tip_height_m=np.array([0.001] + [0.0] * (N_PINS - 1)))  # pin 0 a shorter peg
+    np.testing.assert_allclose(
+        SimulateWrenches(pegged, offsets, offsets - errors[:, None, :], xy, np.random.default_rng(1)),
+        [
+            SimulateWrench(
+                c,
+                model.nominal_pin_xy_m,
+                o,
+                e,
+                p,
+                model.delta_m,
+                model.lever_arm_m,
+                np.random.default_rng(1),
+                pegged.tip_height_m,
+            )
+            for c, o, e, p in zip([model.config] * 6, offsets, errors, xy, strict=True)
+        ],
+        atol=1e-9,
+    )
     for i in range(6):
         want = SimulateWrench(
             model.config, model.nominal_pin_xy_m, offsets[i], errors[i], xy[i], model.delta_m, model.lever_arm_m, rng

@@ -35,7 +35,7 @@ from gymnasium.vector.utils import batch_space
 from pydrake.common.yaml import yaml_dump_typed
 
 from drake_insert.cell.components import pin_tolerances_m, sample_instance
-from drake_insert.cell.contact_observation import LoadWeights, TouchingPins, WindowReadings
+from drake_insert.cell.contact_observation import FirstContacts, LoadWeights, TouchingPins, WindowReadings
 from drake_insert.episode.rewards import FAILURE_PENALTY, TRIAL_WEIGHT
 from drake_insert.episode.tasks import Task, TaskWrenchModel
 from drake_insert.gym.spaces import ActionSpace, CheckAction, ClipCop, ClipWrench, FailureHistory, ObservationSpace
@@ -166,7 +166,7 @@ def SimulateWrenches(
     model's load weights, a force f_k down S's z at (x_k, y_k) is (0, 0, -f_k) in G with the
     moment f_k (y_k, x_k, 0), and the sensor's noise averages over the window's readings."""
     config = model.config
-    touching = TouchingPins(tips_m, xy_m, model.delta_m)
+    touching = FirstContacts(TouchingPins(tips_m, xy_m, model.delta_m), model.tip_height_m)  # shorter pegs later
     pin_xy_S = model.nominal_pin_xy_m + pin_offsets_m
     f = config.contact_force_N * LoadWeights(config, pin_xy_S, touching)
     wrench = np.zeros((len(xy_m), 6))

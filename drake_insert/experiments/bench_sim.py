@@ -127,7 +127,7 @@ def BenchSim(scenario: Scenario | None = None, repeats: int = 3, part_overrides=
         "point": _nominal_scenario(base, "point"),
         "point_fast": _nominal_scenario(LoadScenario(FAST_SCENARIO, list(part_overrides)), "point"),
     }
-    out = {"load_average_start": list(os.getloadavg())}
+    out: dict[str, object] = {"load_average_start": list(os.getloadavg())}
     for key, s in cases.items():
         free = MeasureRtf(s, FreeMotionCase, repeats)
         press = MeasureRtf(s, PressCase, repeats)

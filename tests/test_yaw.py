@@ -78,6 +78,32 @@ def test_a_yaw_error_that_no_translation_inserts_is_inserted_by_the_xy_theta_pim
         assert turned.success and turned.attempts <= 20, (seed, turned)
 
 
+def test_the_contact_pim_searches_x_y_theta_too():
+    """A constructed case with contact feedback: a 1 x 12 row of the DIP-40's pins (27.9 mm
+    long), the board turned by 20 mrad (its end holes 0.28 mm off, against delta = 0.17
+    mm: no offset inserts). Each failure brings its simulated wrench (the turned pins
+    touching where they miss their holes); the (x, y, theta) contact PIM inserts it
+    without giving up."""
+    from drake_insert.cell.components import pin_tolerances_m
+    from drake_insert.episode.tasks import TaskWrenchModel
+    from drake_insert.systems.pim.contact import ContactPimPolicy
+
+    c = ComponentSpec(rows=1, columns=12, pitch_along_row_m=2.54 * MM, pin_diameter_m=0.46 * MM)
+    c.body_size_m = [0.031, 0.0025, 0.0033]
+    b = BoardSpec(hole_diameter_m=0.8 * MM, size_m=[0.05, 0.02])
+    delta = tolerance_m(c, b)
+    task = Task(np.zeros((12, 2)), np.array([0.05 * MM, -0.03 * MM]), 0.02, c.nominal_pin_xy_m())
+    assert not task.insertable(delta) and task.insertable(delta, turn=True)
+    config = PimConfig(sigma_x_m=1e-4, sigma_y_m=1e-4, sigma_yaw_rad=0.01)
+    policy = ContactPimPolicy(config, c, b, DefectModel(p_bend=0.0))
+    assert policy.posterior.all_e.shape[1] == 3 and policy.posterior.tip_offsets_m.shape[-1] == 4
+    wrench = TaskWrenchModel.FromComponent(config.contact, c, pin_tolerances_m(c, b))
+    result = RunTask(policy, task, delta, 20, 0, wrench)
+    assert result.success and not result.gave_up, result
+    # A failure's pose reaches the posterior with its yaw.
+    assert policy.posterior.failed_xy_m.shape == (result.attempts - 1, 3)
+
+
 def test_with_sigma_yaw_zero_pim_is_translation_only_and_bit_for_bit_as_before():
     c, b = ComponentSpec(), BoardSpec()
     task = Task(np.array([[2e-4, 0.0]] + [[0.0, 0.0]] * 7), np.array([1.2e-4, -0.5e-4]))

@@ -14,6 +14,12 @@ with the class priors pi estimated once from prior draws. PIM gives up when it f
 `give_up_insertable_probability`: a probability, so one level holds whatever δ, Σ or the
 defect model are. The search maximizes P(success at x | insertable) over the insertable
 samples, exactly as PimPolicy does over its samples.
+
+With yaw (pim.sigma_yaw_rad > 0) the samples are (e, phi, d) and the poses (x, y, theta),
+as in posterior.py; a failure's likelihood uses the turned pins and holes. The class is
+still InsertableMask(d): at theta = phi the tip errors are R(phi) d_k - e, so a sample
+whose discs about d_k intersect is insertable. One that fits only at some other turn
+counts as non-insertable, which makes P(insertable) conservative.
 """
 
 import dataclasses
@@ -23,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_insert.cell.components import BoardSpec, ComponentSpec, DefectModel, UniformTolerance
+from drake_insert.cell.components import BoardSpec, ComponentSpec, DefectModel, UniformTolerance, rotate_xy
 from drake_insert.cell.contact_observation import (
     AcceptObservation,
     AveragedWrench,
@@ -39,7 +45,7 @@ from drake_insert.cell.contact_observation import (
 from drake_insert.systems.pim.api import Proposal
 from drake_insert.systems.pim.config import PimConfig
 from drake_insert.systems.pim.posterior import TolerancePosterior
-from drake_insert.systems.pim.search import PimPolicy
+from drake_insert.systems.pim.search import PimPolicy, PoseProposal
 
 
 def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np.ndarray:
@@ -306,7 +312,7 @@ class ContactPosterior(TolerancePosterior):
     # --- reset and conditioning -----------------------------------------------------------
 
     def reset(self, rng: np.random.Generator) -> None:
-        self.failed_xy_m = np.zeros((0, 2))
+        self.failed_xy_m = np.zeros((0, self.model.pose_dim))
         self.observations, self.rejected = [], []
         total = round(self.num_samples / max(1e-9, 1.0 - self.uninsertable_fraction))
         n_non = total - self.num_samples if self.uninsertable_fraction < 1 else total
@@ -329,13 +335,13 @@ class ContactPosterior(TolerancePosterior):
             ds.append(d[ok])
             have += len(ok)
         if not es:
-            return np.zeros((0, 2)), np.zeros((0, self.model.num_pins, 2))
+            return np.zeros((0, self.model.pose_dim)), np.zeros((0, self.model.num_pins, 2))
         return np.concatenate(es), np.concatenate(ds)
 
     def _draw_uninsertable(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         bank = self.uninsertable_bank_m
         if len(bank) == 0 or n <= 0:
-            return np.zeros((0, 2)), np.zeros((0, self.model.num_pins, 2))
+            return np.zeros((0, self.model.pose_dim)), np.zeros((0, self.model.num_pins, 2))
         d = bank[rng.integers(len(bank), size=n)].copy()
         for group in self._exchange_groups():
             shuffled = group[np.argsort(rng.random((n, len(group))), axis=1)]
@@ -343,14 +349,18 @@ class ContactPosterior(TolerancePosterior):
         angle = rng.uniform(0.0, 2.0 * np.pi, n)
         c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
         d = np.stack([c * d[..., 0] - s * d[..., 1], s * d[..., 0] + c * d[..., 1]], axis=-1)
-        return self.model.sample_board_error(n, rng), d
+        e = self.model.sample_board_error(n, rng)
+        if self.model.yaw:  # the board's yaw, drawn last
+            e = np.column_stack([e, rng.standard_normal(n) * self.model.sigma_yaw_rad])
+        return e, d
 
     def condition_contact(
         self, failed_xy_m: np.ndarray, observations: list[ContactObservation | None], rng: np.random.Generator
     ) -> None:
-        """Adds failures (F, 2) with their observations (ContactObservation or None each):
-        per failure, reweights by its likelihood, resamples and moves."""
-        failed_xy_m = np.asarray(failed_xy_m, float).reshape(-1, 2)
+        """Adds failures (F, 2) (or poses (F, 3) with yaw) with their observations
+        (ContactObservation or None each): per failure, reweights by its likelihood,
+        resamples and moves."""
+        failed_xy_m = self.poses(failed_xy_m)
         for xy, obs in zip(failed_xy_m, observations):
             self.failed_xy_m = np.vstack([self.failed_xy_m, xy[None]])
             self.observations.append(obs)
@@ -374,7 +384,7 @@ class ContactPosterior(TolerancePosterior):
 
     def condition(self, failed_xy_m: np.ndarray, rng: np.random.Generator) -> None:
         """Pass/fail failures only (no wrench)."""
-        failed_xy_m = np.asarray(failed_xy_m, float).reshape(-1, 2)
+        failed_xy_m = self.poses(failed_xy_m)
         self.condition_contact(failed_xy_m, [None] * len(failed_xy_m), rng)
 
     def _move(self, rng: np.random.Generator) -> None:
@@ -400,7 +410,7 @@ class ContactPosterior(TolerancePosterior):
             e_new, d_new = e.copy(), d.copy()
             log_q = np.zeros(n)
             walk = kind == 0
-            e_new[walk] += rng.standard_normal((int(walk.sum()), 2)) * self.move_step_m
+            e_new[walk] += rng.standard_normal((int(walk.sum()), e.shape[1])) * self.move_step_m
             log_q[walk] = self.model.board_error_log_density(e_new[walk]) - self.model.board_error_log_density(e[walk])
             which = bendable_pins[rng.integers(len(bendable_pins), size=n)]
             redraw = np.flatnonzero(kind == 1)
@@ -475,8 +485,14 @@ class ContactPosterior(TolerancePosterior):
         failures at once on (F, N, K) arrays."""
         if len(failed_xy_m) == 0:
             return np.zeros(len(e))
-        c = d - e[:, None, :]  # (N, K, 2)
-        dx = failed_xy_m[:, None, None, :] + c  # (F, N, K, 2)
+        if self.model.yaw:  # tip k at (x, y) + R(theta)(p_k + d_k) against its hole e + R(phi) p_k
+            p = self.nominal_pin_xy_m
+            holes = e[:, None, :2] + rotate_xy(p[None], e[:, 2:3])  # (N, K, 2)
+            turned = rotate_xy((p + d)[None], failed_xy_m[:, 2, None, None])  # (F, N, K, 2)
+            dx = failed_xy_m[:, None, None, :2] + turned - holes[None]
+        else:
+            c = d - e[:, None, :]  # (N, K, 2)
+            dx = failed_xy_m[:, None, None, :] + c  # (F, N, K, 2)
         touching = dx[..., 0] * dx[..., 0] + dx[..., 1] * dx[..., 1] > self.model.delta_m * self.model.delta_m
         out = np.where(touching.any(axis=2).all(axis=0), 0.0, -np.inf)
         seen = [i for i, obs in enumerate(observations) if obs is not None]
@@ -598,8 +614,9 @@ class ContactPimPolicy(PimPolicy):
         p_ins = self.posterior.insertable_probability
         if self.posterior.exhausted or not p_ins >= self.give_up_insertable_probability:
             return Proposal(np.zeros(2), 0.0, True, 0.0 if math.isnan(p_ins) else p_ins)
-        xy_m, p = self._maximize()
-        ok = self.posterior.model.feasible(np.array([xy_m, np.zeros(2)]), self.posterior.tip_offsets_m)
+        pose, p = self._maximize()
+        nominal = np.zeros(len(pose))
+        ok = self.posterior.model.feasible(np.array([pose, nominal]), self.posterior.tip_offsets_m)
         if self._nominal_is_as_good(ok[0], ok[1]):
-            xy_m, p = np.zeros(2), float(np.mean(ok[1]))
-        return Proposal(xy_m, p * p_ins, False, p_ins)
+            pose, p = nominal, float(np.mean(ok[1]))
+        return PoseProposal(pose, p * p_ins, False, p_ins)

@@ -28,11 +28,10 @@ class CellSpecs(Protocol):
 def MakePolicy(name: str, cell: CellSpecs, pim_config: PimConfig) -> AdaptationPolicy:
     """A benchmark policy by name. Random samples with PIM's assumed Sigma; the spiral's
     pitch is the tolerance delta. PIM's feedback is pim_config.feedback on every part
-    (contact PIM handles per-pin tolerances and locating pegs), except that the (x, y,
-    theta) search (pim.sigma_yaw_rad > 0) is pass/fail only."""
+    (contact PIM handles per-pin tolerances, locating pegs and the (x, y, theta) search)."""
     c, b, d = cell.component, cell.board, cell.defects
     if name == "pim":
-        if pim_config.feedback == "contact" and pim_config.sigma_yaw_rad == 0:
+        if pim_config.feedback == "contact":
             return ContactPimPolicy(pim_config, c, b, d)
         return PimPolicy(pim_config, c, b, d)
     if name == "greedy":

@@ -38,7 +38,7 @@ def EpisodesRow(figures: Path, name: str, which: str) -> dict | None:
 
 def Table(figures: Path) -> tuple[str, dict]:
     lines = [
-        "| part | parameters | tasks | success % (insertable) | false give-up % | attempts (success) "
+        "| part | parameters | insertable / tasks | success % (insertable) | false give-up % | attempts (success) "
         "| episodes: success / insertable | attempts (success) | peak force N | time above 5 N s | undetected |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -55,7 +55,8 @@ def Table(figures: Path) -> tuple[str, dict]:
             e = episodes or {}
             physics = f"{e['successes_insertable']}/{e['insertable']}" if episodes else "–"
             lines.append(
-                f"| {name} | {LABEL[which]} | {b.get('tasks', '–')} | {pct(b.get('success_rate'))} "
+                f"| {name} | {LABEL[which]} | {b.get('insertable_tasks', '–')} / {b.get('tasks', '–')} "
+                f"| {pct(b.get('success_rate'))} "
                 f"| {pct(b.get('false_give_up_rate'))} | {num(b.get('mean_attempts_success'))} | {physics} "
                 f"| {num(e.get('mean_attempts_success'))} | {num(e.get('peak_contact_force_N'))} "
                 f"| {num(e.get('time_above_5N_s_max'), '.3f')} | {e.get('collisions_undetected', '–')} |"

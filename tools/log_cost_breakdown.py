@@ -3,7 +3,8 @@ with `log_path` a few times, the recorder's parts timed in the process (CPU time
 ticks (SIA's goal, the proposal, the mode changes), the drains of the sinks (and the tool
 pose's forward kinematics), the writer's flushes (encoding, chunk, file), the recorder's
 set-up and close; the per-step check in between is not timed (timing it would cost more
-than it does) and is counted as calls.
+than it does) and is counted as calls. Then the file writers alone: the CPU time a
+message of the episode's size costs through mcap's Writer and through McapFileWriter.
 
     PYTHONPATH=. nice -n 5 python tools/log_cost_breakdown.py --repeats 3 --json docs/figures/log_cost_breakdown.json
 """
@@ -27,6 +28,45 @@ PARTS = {
     "make_recorder": (run, "MakeRecorder"),
     "close": (mcap_logger.McapRecorder, "Close"),
 }
+
+
+def WriterMicroseconds(n: int = 8000, repeats: int = 7) -> dict[str, float]:
+    """CPU µs a message (90 bytes, 3 channels, one chunk) through mcap's Writer and ours."""
+    import io
+
+    from mcap.writer import CompressionType, Writer
+
+    from drake_insert.systems.mcap_file import McapFileWriter
+
+    messages = [(1 + i % 3, 1000 * i, 1000 * i, bytes(90)) for i in range(n)]
+
+    def Theirs() -> float:
+        writer = Writer(io.BytesIO(), compression=CompressionType.ZSTD)
+        writer.start("ros2", "x")
+        schema = writer.register_schema("a", "ros2msg", b"")
+        for _ in range(3):
+            writer.register_channel("/a", "cdr", schema)
+        start = time.process_time()
+        for channel, log_ns, publish_ns, data in messages:
+            writer.add_message(channel, log_time=log_ns, data=data, publish_time=publish_ns)
+        writer.flush()
+        return time.process_time() - start
+
+    def Ours() -> float:
+        writer = McapFileWriter(io.BytesIO())
+        writer.start("ros2", "x")
+        schema = writer.register_schema("a", "ros2msg", b"")
+        for _ in range(3):
+            writer.register_channel("/a", "cdr", schema)
+        start = time.process_time()
+        writer.add_messages(messages)
+        writer.flush()
+        return time.process_time() - start
+
+    return {
+        "mcap_writer_us_per_message": 1e6 * statistics.median(Theirs() for _ in range(repeats)) / n,
+        "mcap_file_writer_us_per_message": 1e6 * statistics.median(Ours() for _ in range(repeats)) / n,
+    }
 
 
 def main() -> None:
@@ -78,8 +118,13 @@ def main() -> None:
         "sim_time_s": result.report["sim_time_s"],
         "runs": rows,
         "timed_share_median": statistics.median(r["timed_share"] for r in rows),
+        **WriterMicroseconds(),
     }
     print(f"recorder CPU share of the episode (median): {summary['timed_share_median']:.4f}")
+    print(
+        f"writer CPU per message: mcap Writer {summary['mcap_writer_us_per_message']:.2f} us, "
+        f"McapFileWriter {summary['mcap_file_writer_us_per_message']:.2f} us"
+    )
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=1))
 

@@ -106,10 +106,11 @@ class Sb3Policy:
     def report_failure(self, xy_m: np.ndarray, wrench: AveragedWrench | None = None) -> None:
         if self._history.count >= self.max_attempts:
             return
+        xy = np.asarray(xy_m, float).reshape(-1)[:2]  # a pose (x, y, theta) has theta 0 here: no yaw in the gym
         if wrench is None:
-            self._history.add(np.asarray(xy_m, float))
+            self._history.add(xy)
         else:
-            self._history.add(np.asarray(xy_m, float), wrench.wrench_G, wrench.readings(self._contact))
+            self._history.add(xy, wrench.wrench_G, wrench.readings(self._contact))
 
     def propose(self) -> Proposal:
         obs = FlatObservation(self._history.observation(), self.scale_m, self._contact.contact_force_N)

@@ -25,7 +25,7 @@ LEVELS = (0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5)
 
 def Trajectories(scenario, num_tasks: int, seed: int, max_trials: int = 20, pool: int = 0) -> list[dict]:
     """Per task: insertable, P(insertable) at each proposal, and the attempt that inserted (0: none)."""
-    config = dataclasses.replace(scenario.pim, feedback="contact", give_up_insertable_probability=0.0)
+    config = dataclasses.replace(scenario.pim, feedback="contact", give_up_insertable_probability=0.0, give_up_bayes_factor=0.0)
     pim = ContactPimPolicy(config, scenario.component, scenario.board, scenario.defects)
     delta = tolerance_m(scenario.component, scenario.board)
     model = TaskWrenchModel.FromComponent(config.contact, scenario.component, delta)

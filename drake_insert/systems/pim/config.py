@@ -41,14 +41,25 @@ class PimConfig:
     # above) or "contact" (also the averaged wrench of the collision; ContactPimPolicy,
     # which gives up from the posterior: see systems/pim/contact.py and docs/PIM.md).
     feedback: str = "contact"
-    # contact: give up when P(the task is insertable | every failure so far) falls below this.
-    give_up_insertable_probability: float = 0.1
+    # contact: give up when the history's Bayes factor for "the task is insertable" against
+    # "it is not" (the posterior odds over the prior odds) falls below this; on an
+    # insertable task that happens with probability at most this (Ville's inequality), so
+    # it is the false give-up rate on every part, whatever share of them is insertable.
+    give_up_bayes_factor: float = 0.02
+    # contact: also give up when P(the task is insertable | every failure so far) falls
+    # below this (0: only the Bayes factor decides).
+    give_up_insertable_probability: float = 0.0
+    # contact: MCMC sweeps run once more before a give-up, to confirm it.
+    give_up_confirm_sweeps: int = 16
     # contact: the share of non-insertable hypotheses among the posterior's samples before
     # any failure (their prior share is 2-3 % in the paper regime; importance weights undo
     # the tilt), so that they stay represented; num_samples are insertable ones.
     uninsertable_sample_fraction: float = 0.2
     # contact: MCMC sweeps over the resampled population after each failure.
     contact_move_sweeps: int = 8
+    # contact: ... of which at least these many; the rest stop once 90 % of the samples are
+    # distinct (no resampled duplicates left).
+    contact_min_move_sweeps: int = 4
     contact: ContactModelConfig = field(default_factory=ContactModelConfig)
     # "online": after each inserted task, Σ is re-estimated from the inserted poses (each
     # within δ of that task's board error): the empirical mean square per axis, shrunk
@@ -115,6 +126,24 @@ class PimConfig:
             f"{path}.give_up_insertable_probability",
             self.give_up_insertable_probability,
             "a probability in [0, 1]",
+        )
+        Check(
+            0.0 <= self.give_up_bayes_factor <= 1.0,
+            f"{path}.give_up_bayes_factor",
+            self.give_up_bayes_factor,
+            "a level in [0, 1] (a Bayes factor: the false give-up rate it allows)",
+        )
+        Check(
+            0 <= self.contact_min_move_sweeps <= self.contact_move_sweeps,
+            f"{path}.contact_min_move_sweeps",
+            self.contact_min_move_sweeps,
+            f"an integer in [0, pim.contact_move_sweeps = {self.contact_move_sweeps}]",
+        )
+        Check(
+            0 <= self.give_up_confirm_sweeps <= 1000,
+            f"{path}.give_up_confirm_sweeps",
+            self.give_up_confirm_sweeps,
+            "an integer in [0, 1000]",
         )
         Check(
             0.0 < self.uninsertable_sample_fraction < 1.0,

@@ -30,7 +30,6 @@ from drake_insert.cell.contact_observation import (
     ContactObservation,
     CopLogDensity,
     CopNoiseStd_m,
-    PredictedCop,
     lever_arm_m,
 )
 from drake_insert.systems.pim.api import Proposal
@@ -67,10 +66,29 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float) -> np.ndarray:
     if len(many) == 0:
         return out
     order = np.argsort(~bent[many], axis=1, kind="stable")
-    m = min(k, int(nb[many].max()) + 1)
-    pts = d[many[:, None], order[:, :m]]  # (n', m, 2): the bent pins, then straight ones (0)
+    sizes = np.minimum(k, nb[many] + 1)  # the bent pins and one straight one (at 0), if any
+    for m in np.unique(sizes):  # one group per number of points, so that none is padded
+        rows = np.flatnonzero(sizes == m)
+        pts = d[many[rows, None], order[rows, :m]]  # (n', m, 2): the bent pins, then a straight one
+        out[many[rows]] = _DiscsIntersect(pts, delta_m)
+    return out
+
+
+def _DiscsIntersect(pts: np.ndarray, delta_m: float) -> np.ndarray:
+    """(n,) whether the discs of radius delta about the points (n, m, 2) have a common
+    point. Cheap tests first: the bounding box's centre within delta of every point (yes),
+    two points more than 2 delta apart (no); the rest by the candidates of InsertableMask."""
     tol = delta_m * delta_m * (1.0 + 1e-9) + 1e-24
-    centre_ok = np.all(np.sum((pts[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1) <= tol, axis=2).any(axis=1)
+    centre = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
+    yes = np.all(np.sum((pts - centre[:, None, :]) ** 2, axis=-1) <= tol, axis=1)
+    pair2 = np.sum((pts[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1)  # (n, m, m)
+    no = np.any(pair2.reshape(len(pts), -1) > 4.0 * tol, axis=1)
+    out: np.ndarray = np.array(yes, dtype=bool)
+    hard = np.flatnonzero(~yes & ~no)
+    if len(hard) == 0:
+        return out
+    pts, m = pts[hard], pts.shape[1]
+    centre_ok = np.all(pair2[hard] <= tol, axis=2).any(axis=1)
     i, j = np.triu_indices(m, 1)
     a, b = pts[:, i], pts[:, j]  # (n', P, 2)
     mid = 0.5 * (a + b)
@@ -83,7 +101,7 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float) -> np.ndarray:
     cands = np.concatenate([mid + perp, mid - perp], axis=1)  # (n', 2P, 2)
     cvalid = np.concatenate([valid, valid], axis=1)
     inside = np.all(np.sum((cands[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1) <= tol, axis=2) & cvalid
-    out[many] = centre_ok | inside.any(axis=1)
+    out[hard] = centre_ok | inside.any(axis=1)
     return out
 
 
@@ -121,6 +139,7 @@ class ContactPosterior(TolerancePosterior):
     nominal_pin_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     lever_arm: float = 0.107
     uninsertable_fraction: float = 0.2  # f: the tilted prior's non-insertable mass
+    min_move_sweeps: int = 4  # sweeps after each failure before the kernel may stop early
     # Non-insertable pin offsets (M, K, 2) from the prior draws that estimated pi_N; each
     # reset draws its non-insertable samples from them, every one with its pins permuted
     # and its bends turned by one random angle (the prior is invariant under both, and so
@@ -163,6 +182,7 @@ class ContactPosterior(TolerancePosterior):
         d = defects.sample_pin_offsets_m(component.num_pins, np.random.default_rng(12345), size=prior_draws)
         ins = InsertableMask(d, float(np.min(base.model.delta_m)))
         p_un = 1.0 - float(np.mean(ins))
+        post.min_move_sweeps = int(config.contact_min_move_sweeps)
         post.uninsertable_bank_m = d[~ins]
         post.log_prior_uninsertable = math.log(p_un) if p_un > 0 else -math.inf
         post.log_prior_insertable = math.log1p(-p_un) if p_un < 1 else -math.inf
@@ -253,7 +273,9 @@ class ContactPosterior(TolerancePosterior):
             pick = np.minimum(np.searchsorted(cum, (rng.random() + np.arange(n)) / n), n - 1)
             self.all_e, self.all_d = self.all_e[pick], self.all_d[pick]
             self.all_log_lik, self.all_insertable = (self.all_log_lik + inc)[pick], self.all_insertable[pick]
-            self._move(rng)
+            first = np.ones(n, bool)
+            first[1:] = pick[1:] != pick[:-1]  # systematic resampling: duplicates are adjacent
+            self._move(rng, distinct=first)
         self._publish()
 
     def condition(self, failed_xy_m: np.ndarray, rng: np.random.Generator) -> None:
@@ -261,13 +283,28 @@ class ContactPosterior(TolerancePosterior):
         failed_xy_m = np.asarray(failed_xy_m, float).reshape(-1, 2)
         self.condition_contact(failed_xy_m, [None] * len(failed_xy_m), rng)
 
-    def _move(self, rng: np.random.Generator) -> None:
-        """num_move_sweeps sweeps of a random-scan Metropolis-Hastings kernel (one
-        likelihood evaluation per sweep). Each sample draws one of four proposals: a
-        random walk on e; one pin redrawn from its prior; one pin's bend redrawn from the
-        prior of a bent pin (a straight pin stays); or, once there is a CoP, a whole new
-        sample from a guided prior (`_guided`). The target is the tilted prior times the
-        history's likelihood, so a proposal that changes the class adds the tilt's ratio."""
+    def _move(self, rng: np.random.Generator, sweeps: int | None = None, distinct: np.ndarray | None = None) -> None:
+        """`sweeps` (default num_move_sweeps) sweeps of a random-scan Metropolis-Hastings
+        kernel (one likelihood evaluation per sweep). With `distinct` ((N,) the samples
+        that are not a resampled duplicate), the sweeps stop early, after min_move_sweeps,
+        once all but a tenth of the samples are distinct (moved at least once, or never
+        duplicated): after the first failures most proposals are accepted and a few sweeps
+        rejuvenate the whole population, after many the kernel runs all its sweeps. Each
+        sample draws one proposal:
+
+        - a random walk on e, its step drawn from a scale mixture (move_step_m and 1/4
+          and 1/16 of δ): after a few failures the posterior of e is δ-narrow, where Σ-sized
+          steps are all rejected;
+        - a random walk on one bent pin's offset (same δ scales; the bent prior's density
+          ∝ 1/ρ within ρmax enters the ratio): the bend that explains the failures is
+          pinned to a small region the prior redraws below rarely hit;
+        - e and every bent pin shifted together (the bent tips keep their place relative
+          to their holes, the straight ones move);
+        - one pin redrawn from its prior; one pin's bend redrawn (a straight pin stays);
+        - once there is a CoP, a whole new sample from a guided prior (`_guided`).
+
+        The target is the tilted prior times the history's likelihood, so a proposal that
+        changes the class adds the tilt's ratio."""
         e, d, lik, cls = self.all_e, self.all_d, self.all_log_lik, self.all_insertable
         n, k = d.shape[:2]
         if n == 0:
@@ -275,22 +312,59 @@ class ContactPosterior(TolerancePosterior):
         guide = self._guide_pins()
         rows = np.arange(n)
         defects = self.model.defects
+        rho_max = defects.rho_max_m
         can_guide = guide is not None and 0.0 < defects.p_bend < 1.0
-        for _ in range(self.num_move_sweeps):
-            kind = rng.integers(4 if can_guide else 3, size=n)
+        delta = self._delta_m
+        e_scales = np.array([self.move_step_m, 0.25 * delta * self._e_axes, 0.0625 * delta * self._e_axes])  # (3, 2)
+        d_scales = np.array([0.25 * delta, 0.0625 * delta])
+        num_kinds = 6 if can_guide else 5
+        for sweep in range(self.num_move_sweeps if sweeps is None else sweeps):
+            if distinct is not None and sweep >= self.min_move_sweeps and np.mean(distinct) >= 0.9:
+                break
+            kind = rng.integers(num_kinds, size=n)
             e_new, d_new = e.copy(), d.copy()
             log_q = np.zeros(n)
-            walk = kind == 0
-            e_new[walk] += rng.standard_normal((int(walk.sum()), 2)) * self.move_step_m
-            log_q[walk] = self.model.board_error_log_density(e_new[walk]) - self.model.board_error_log_density(e[walk])
+            bent_old = np.any(d != 0.0, axis=-1)  # (n, k)
+            # 0: walk on e.
+            walk = np.flatnonzero(kind == 0)
+            e_new[walk] += rng.standard_normal((len(walk), 2)) * e_scales[rng.integers(3, size=len(walk))]
+            # 1, 2: redraws from the prior.
             which = np.asarray(rng.integers(k, size=n))
             redraw = np.flatnonzero(kind == 1)
             d_new[redraw, which[redraw]] = defects.sample_pin_offsets_m(1, rng, size=len(redraw))[:, 0]
-            rebend = np.flatnonzero((kind == 2) & np.any(d[rows, which] != 0.0, axis=-1))
-            rho = rng.uniform(0.0, defects.rho_max_m, len(rebend))
+            rebend = np.flatnonzero((kind == 2) & bent_old[rows, which])
+            rho = rng.uniform(0.0, rho_max, len(rebend))
             angle = rng.uniform(0.0, 2.0 * np.pi, len(rebend))
             d_new[rebend, which[rebend]] = np.stack([rho * np.cos(angle), rho * np.sin(angle)], axis=-1)
-            guided = np.flatnonzero(kind == 3)
+            # 3: walk on one bent pin, chosen uniformly among the sample's bent pins (their
+            # number does not change, so the choice is symmetric).
+            nb = bent_old.sum(axis=1)
+            local = np.flatnonzero((kind == 3) & (nb > 0))
+            if len(local):
+                rank = (rng.random(len(local)) * nb[local]).astype(int)
+                pin = np.argmax(np.cumsum(bent_old[local], axis=1) > rank[:, None], axis=1)
+                step = d_scales[rng.integers(2, size=len(local))][:, None]
+                d_new[local, pin] += rng.standard_normal((len(local), 2)) * step
+                rho_old = np.linalg.norm(d[local, pin], axis=-1)
+                rho_new = np.linalg.norm(d_new[local, pin], axis=-1)
+                with np.errstate(divide="ignore"):
+                    log_q[local] = np.where(rho_new <= rho_max, np.log(rho_old) - np.log(rho_new), -np.inf)
+            # 4: e and the bent pins shifted by one step.
+            shift = np.flatnonzero(kind == 4)
+            if len(shift):
+                step = rng.standard_normal((len(shift), 2)) * e_scales[1 + rng.integers(2, size=len(shift))]
+                e_new[shift] += step
+                d_new[shift] += step[:, None, :] * bent_old[shift][..., None]
+                rho_old = np.where(bent_old[shift], np.linalg.norm(d[shift], axis=-1), 1.0)
+                rho_new = np.where(bent_old[shift], np.linalg.norm(d_new[shift], axis=-1), 1.0)
+                with np.errstate(divide="ignore"):
+                    log_q[shift] = np.where(
+                        np.all(rho_new <= rho_max, axis=1), np.sum(np.log(rho_old) - np.log(rho_new), axis=1), -np.inf
+                    )
+            moved_e = np.flatnonzero((kind == 0) | (kind == 4))
+            log_q[moved_e] += self.model.board_error_log_density(e_new[moved_e]) - self.model.board_error_log_density(e[moved_e])
+            # 5: guided independence proposal.
+            guided = np.flatnonzero(kind == 5)
             if len(guided) and guide is not None:
                 e_new[guided], d_new[guided] = self._guided(len(guided), guide, rng)
                 log_q[guided] = self._log_guide_ratio(d[guided], guide) - self._log_guide_ratio(d_new[guided], guide)
@@ -299,13 +373,13 @@ class ContactPosterior(TolerancePosterior):
             # straight pin while another stays straight only adds one (a non-insertable
             # sample stays so); the walk on e leaves d as it is.
             straight_new = ~np.any(d_new != 0.0, axis=-1)
-            straight_old = ~np.any(d != 0.0, axis=-1)
+            straight_old = ~bent_old
             safe = np.where(
                 cls,
                 straight_new[rows, which] & (straight_new.sum(axis=1) >= 2),
                 straight_old[rows, which] & (straight_old.sum(axis=1) >= 2),
             )
-            safe = (safe | (kind == 0)) & (kind != 3)
+            safe = ((safe & ((kind == 1) | (kind == 2))) | (kind == 0)) & np.isfinite(log_q)
             lik_new = self._history_log_lik(e_new, d_new)
             log_u = np.log(rng.random(n))
             with np.errstate(invalid="ignore"):
@@ -315,7 +389,7 @@ class ContactPosterior(TolerancePosterior):
                 tilt_gain = np.max(self._log_tilt(np.array([True, False]))) - self._log_tilt(cls)
                 idx = np.flatnonzero(~safe & np.isfinite(lik_new) & (log_u < log_ratio + tilt_gain))
             cls_new = cls.copy()
-            cls_new[idx] = InsertableMask(d_new[idx], self._delta_m)
+            cls_new[idx] = InsertableMask(d_new[idx], delta)
             log_ratio = log_ratio + self._log_tilt(cls_new) - self._log_tilt(cls)
             with np.errstate(invalid="ignore"):
                 accept = (log_u < log_ratio) & np.isfinite(lik_new) & np.isfinite(log_ratio)
@@ -324,7 +398,14 @@ class ContactPosterior(TolerancePosterior):
             d = np.where(accept[:, None, None], d_new, d)
             lik = np.where(accept, lik_new, lik)
             cls = np.where(accept, cls_new, cls)
+            if distinct is not None:
+                distinct = distinct | accept
         self.all_e, self.all_d, self.all_log_lik, self.all_insertable = e, d, lik, cls
+
+    @property
+    def _e_axes(self) -> np.ndarray:
+        """(2,) 1 on the axes along which e varies (Σ > 0), 0 on those held at 0."""
+        return (np.asarray(self.model.sigma_xy_m) > 0).astype(float)
 
     def _guided(self, n: int, guide: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """n draws of the guided proposal: with probability 1/2 from the prior, else from
@@ -361,13 +442,28 @@ class ContactPosterior(TolerancePosterior):
         seen = [i for i, obs in enumerate(observations) if obs is not None]
         seen_obs = [obs for obs in observations if obs is not None]
         if seen:
-            pin_xy_S = self.nominal_pin_xy_m + d  # (N, K, 2)
-            mean, spread = PredictedCop(pin_xy_S[None], touching[seen], self.contact)  # (F', N, 2), (F', N)
+            mean, spread = self._predicted_cops(d, touching[seen])  # (F', N, 2), (F', N)
             cop = np.array([obs.cop_xy_m for obs in seen_obs])[:, None, :]
             base_var = np.array([self._base_var(obs) for obs in seen_obs])[:, None]
             ll = CopLogDensity(cop, base_var, mean, spread, self.contact, self.footprint_area_m2)
             out = out + ll.sum(axis=0)
         return out
+
+    def _predicted_cops(self, d: np.ndarray, touching: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """PredictedCop with the model's load weights for samples d (N, K, 2) and touching
+        sets (F, N, K): the same model, with the per-sample factors exp(g . p_k), w p_k and
+        w |p_k|² formed once for all F failures and contracted with the touching sets."""
+        pin_xy_S = self.nominal_pin_xy_m + d  # (N, K, 2)
+        s = pin_xy_S @ np.asarray(self.contact.load_gradient_per_m, float)  # (N, K)
+        a = np.exp(s - s.max(axis=1, keepdims=True))
+        t = touching.astype(float)
+        s0 = np.einsum("fnk,nk->fn", t, a)
+        s1 = np.einsum("fnk,nkx->fnx", t, a[..., None] * pin_xy_S)
+        s2 = np.einsum("fnk,nk->fn", t, a * np.sum(pin_xy_S * pin_xy_S, axis=-1))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = s1 / s0[..., None]
+            spread2 = s2 / s0 - np.sum(mean * mean, axis=-1)
+        return mean, np.sqrt(np.maximum(spread2, 0.0))
 
     def _base_var(self, obs: ContactObservation) -> float:
         noise = CopNoiseStd_m(self.contact, obs.normal_force_N, obs.samples, self.lever_arm)
@@ -411,6 +507,23 @@ class ContactPosterior(TolerancePosterior):
         w_ins, w_non = np.exp(-self._log_tilt(np.array([True, False])))
         return float(n_ins * w_ins / (n_ins * w_ins + n_non * w_non))
 
+    @property
+    def insertable_bayes_factor(self) -> float:
+        """The history's Bayes factor for "insertable" against "not insertable": the
+        posterior odds over the prior odds pi_I / pi_N, i.e. (n_I / n_N) f / (1 - f) with
+        the tilted population (inf without non-insertable samples, 0 without insertable ones).
+        Under the insertable class its reciprocal is a martingale, so the chance that it
+        ever falls below a level L on an insertable task is at most L (Ville's inequality),
+        whatever the prior odds of the part: the false give-up rate of `L` is L, on every part."""
+        if len(self.all_e) == 0:
+            return math.nan
+        n_ins = int(np.sum(self.all_insertable))
+        n_non = len(self.all_insertable) - n_ins
+        if n_non == 0:
+            return math.inf
+        f = self.uninsertable_fraction
+        return float(n_ins / n_non * f / (1.0 - f))
+
     def accept(self, wrench_G: np.ndarray, samples: int) -> ContactObservation | None:
         """The observation of a failure's wrench, or None (recorded in `rejected`)."""
         obs, why = AcceptObservation(
@@ -424,13 +537,17 @@ class ContactPosterior(TolerancePosterior):
 class ContactPimPolicy(PimPolicy):
     """PIM whose failures carry the averaged wrench of the collision (report_failure's
     `wrench`, an AveragedWrench: [f; tau] in the sensor frame and the readings it
-    averages). Gives up when P(insertable | history) < give_up_insertable_probability."""
+    averages). Gives up when the Bayes factor for "insertable" falls below
+    give_up_bayes_factor (or P(insertable | history) below give_up_insertable_probability),
+    after give_up_confirm_sweeps more MCMC sweeps have confirmed it."""
 
     posterior: ContactPosterior
 
     def __init__(self, config: PimConfig, component: ComponentSpec, board: BoardSpec, defects: DefectModel):
         self.contact = config.contact
         self.give_up_insertable_probability = float(config.give_up_insertable_probability)
+        self.give_up_bayes_factor = float(config.give_up_bayes_factor)
+        self.give_up_confirm_sweeps = int(config.give_up_confirm_sweeps)
         self._pending_observations: list[ContactObservation | None] = []
         super().__init__(config, component, board, defects)
         self.posterior = ContactPosterior.FromContactConfig(
@@ -466,13 +583,28 @@ class ContactPimPolicy(PimPolicy):
         self._condition_on_pending()
         return float(self.posterior.insertable_probability)
 
+    def _gives_up(self) -> bool:
+        """Whether the evidence says give up: P(insertable) below its level or the Bayes
+        factor below its level (nothing explaining the history counts as both)."""
+        post = self.posterior
+        if post.exhausted:
+            return True
+        p_ins, bf = post.insertable_probability, post.insertable_bayes_factor
+        return not (p_ins >= self.give_up_insertable_probability and bf >= self.give_up_bayes_factor)
+
     def propose(self) -> Proposal:
         self._condition_on_pending()
-        p_ins = self.posterior.insertable_probability
-        if self.posterior.exhausted or not p_ins >= self.give_up_insertable_probability:
+        post = self.posterior
+        if self._gives_up() and self.give_up_confirm_sweeps > 0 and len(post.failed_xy_m) and len(post.all_e):
+            # The estimate rests on the few insertable samples left: before acting on it,
+            # more sweeps of the kernel look again for insertable explanations.
+            post._move(self.rng, self.give_up_confirm_sweeps)
+            post._publish()
+        p_ins = post.insertable_probability
+        if self._gives_up():
             return Proposal(np.zeros(2), 0.0, True, 0.0 if math.isnan(p_ins) else p_ins)
         xy_m, p = self._maximize()
-        ok = self.posterior.model.feasible(np.array([xy_m, np.zeros(2)]), self.posterior.tip_offsets_m)
+        ok = post.model.feasible(np.array([xy_m, np.zeros(2)]), post.tip_offsets_m)
         if self._nominal_is_as_good(ok[0], ok[1]):
             xy_m, p = np.zeros(2), float(np.mean(ok[1]))
         return Proposal(xy_m, p * p_ins, False, p_ins)

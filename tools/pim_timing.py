@@ -1,0 +1,61 @@
+"""PIM's computation per proposal, pass/fail against contact feedback, measured side by side:
+both policies run task by task on the same tasks in one process (task i with binary, then
+with contact), so that the load of a shared machine falls on both alike. Prints the median
+and p95 per proposal of each and their ratio.
+
+    .venv/bin/python tools/pim_timing.py [--tasks 200] [--seed 11] [--set KEY=VALUE ...] [--json OUT.json]
+"""
+
+import argparse
+import dataclasses
+import json
+import sys
+
+import numpy as np
+
+from drake_insert.cell.components import pin_tolerances_m
+from drake_insert.common.files import WriteAtomically
+from drake_insert.episode.tasks import RunTask, SampleTasks, TaskWrenchModel
+from drake_insert.scenario import LoadScenario
+from drake_insert.systems.pim.factory import MakePolicy
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default=None, help="scenario YAML (default: scenarios/paper_cell.yaml)")
+    parser.add_argument("--set", nargs="*", default=[])
+    parser.add_argument("--tasks", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--json", metavar="OUT.json")
+    args = parser.parse_args()
+    if args.tasks < 1:
+        print("error: --tasks: expected an integer >= 1", file=sys.stderr)
+        sys.exit(2)
+    scenario = LoadScenario(args.scenario, args.set)
+    delta = pin_tolerances_m(scenario.component, scenario.board)
+    policies = {f: MakePolicy("pim", scenario, dataclasses.replace(scenario.pim, feedback=f)) for f in ("binary", "contact")}
+    wrench = TaskWrenchModel.FromComponent(scenario.pim.contact, scenario.component, delta)
+    times: dict[str, list[float]] = {f: [] for f in policies}
+    tasks = SampleTasks(scenario, args.tasks, args.seed)
+    for i, task in enumerate(tasks):
+        task_seed = int(np.random.SeedSequence([args.seed, i]).generate_state(1)[0])  # as pim-bench
+        for feedback, policy in policies.items():
+            result = RunTask(policy, task, delta, 20, task_seed, wrench if feedback == "contact" else None)
+            times[feedback].extend(result.t_comp_s)
+    out = {"tasks": args.tasks, "seed": args.seed, "set": args.set}
+    for feedback, t in times.items():
+        out[feedback] = {
+            "proposals": len(t),
+            "t_median_ms": 1e3 * float(np.median(t)),
+            "t_p95_ms": 1e3 * float(np.percentile(t, 95)),
+        }
+        row = out[feedback]
+        print(f"{feedback:>7}: {len(t)} proposals, median {row['t_median_ms']:.2f} ms, p95 {row['t_p95_ms']:.2f} ms")
+    out["median_ratio_contact_over_binary"] = out["contact"]["t_median_ms"] / out["binary"]["t_median_ms"]
+    print(f"contact / binary median: {out['median_ratio_contact_over_binary']:.2f}")
+    if args.json:
+        WriteAtomically(args.json, (json.dumps(out, indent=1) + "\n").encode())
+
+
+if __name__ == "__main__":
+    main()

@@ -45,7 +45,7 @@ class PimConfig:
     # "it is not" (the posterior odds over the prior odds) falls below this; on an
     # insertable task that happens with probability at most this (Ville's inequality), so
     # it is the false give-up rate on every part, whatever share of them is insertable.
-    give_up_bayes_factor: float = 0.02
+    give_up_bayes_factor: float = 0.005
     # contact: also give up when P(the task is insertable | every failure so far) falls
     # below this (0: only the Bayes factor decides).
     give_up_insertable_probability: float = 0.0

@@ -51,6 +51,10 @@ class PimConfig:
     give_up_insertable_probability: float = 0.0
     # contact: MCMC sweeps run once more before a give-up, to confirm it.
     give_up_confirm_sweeps: int = 16
+    # contact: before a give-up, a second estimate from a fresh population this many times
+    # num_samples, conditioned on the whole history, must agree (0: none). docs/PIM.md:
+    # on the family's 3x6 variant 2 removes the false give-ups and nearly all the others.
+    give_up_recheck_factor: float = 0.0
     # contact: the share of non-insertable hypotheses among the posterior's samples before
     # any failure (their prior share is 2-3 % in the paper regime; importance weights undo
     # the tilt), so that they stay represented; num_samples are insertable ones.
@@ -144,6 +148,12 @@ class PimConfig:
             f"{path}.give_up_confirm_sweeps",
             self.give_up_confirm_sweeps,
             "an integer in [0, 1000]",
+        )
+        Check(
+            0.0 <= self.give_up_recheck_factor <= 100.0,
+            f"{path}.give_up_recheck_factor",
+            self.give_up_recheck_factor,
+            "in [0, 100] (0: no second estimate)",
         )
         Check(
             0.0 < self.uninsertable_sample_fraction < 1.0,

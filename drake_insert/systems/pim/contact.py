@@ -548,6 +548,7 @@ class ContactPimPolicy(PimPolicy):
         self.give_up_insertable_probability = float(config.give_up_insertable_probability)
         self.give_up_bayes_factor = float(config.give_up_bayes_factor)
         self.give_up_confirm_sweeps = int(config.give_up_confirm_sweeps)
+        self.give_up_recheck_factor = float(config.give_up_recheck_factor)
         self._pending_observations: list[ContactObservation | None] = []
         super().__init__(config, component, board, defects)
         self.posterior = ContactPosterior.FromContactConfig(
@@ -600,6 +601,21 @@ class ContactPimPolicy(PimPolicy):
             # more sweeps of the kernel look again for insertable explanations.
             post._move(self.rng, self.give_up_confirm_sweeps)
             post._publish()
+        if self._gives_up() and self.give_up_recheck_factor > 0 and len(post.failed_xy_m):
+            # A second, independent estimate from a fresh population recheck_factor times
+            # larger, conditioned on the whole history: give up only if it agrees (the
+            # first one's Monte Carlo error, looked at after every failure, errs low).
+            fresh = dataclasses.replace(
+                post, num_samples=int(round(self.give_up_recheck_factor * post.num_samples)), observations=[], rejected=[]
+            )
+            fresh.reset(self.rng)
+            fresh.condition_contact(post.failed_xy_m.copy(), list(post.observations), self.rng)
+            if not fresh.insertable_bayes_factor < self.give_up_bayes_factor:
+                fresh.num_samples = post.num_samples
+                keep = self.rng.choice(len(fresh.all_e), size=min(len(fresh.all_e), len(post.all_e)), replace=False)
+                post.all_e, post.all_d = fresh.all_e[keep], fresh.all_d[keep]
+                post.all_log_lik, post.all_insertable = fresh.all_log_lik[keep], fresh.all_insertable[keep]
+                post._publish()
         p_ins = post.insertable_probability
         if self._gives_up():
             return Proposal(np.zeros(2), 0.0, True, 0.0 if math.isnan(p_ins) else p_ins)

@@ -181,11 +181,11 @@ def test_one_contact_failure_puts_the_defect_mass_on_the_pin_that_touched(scenar
 
 
 def test_tasks_with_one_bent_pin_insert_within_five_contact_attempts(scenario):
-    """The issue asks >= 90 % within 5 attempts. Measured: 50 % with contact feedback and
-    60 % with pass/fail on these 30 tasks: after the first failure the contacts tell only
-    that the tried pose was wrong (which straight pins touch there is known beforehand),
-    so the bend's direction is searched as with pass/fail (docs/PIM.md). This guards the
-    level reached."""
+    """The issue asks >= 90 % within 5 attempts. Measured: 53 % with contact feedback and
+    60 % with pass/fail on these 30 tasks (tools/pim_bent_pin.py): after the first failure
+    the contacts tell little more than that the tried pose was wrong, so the bend's
+    direction is searched (docs/PIM.md: no direction-blind policy exceeds 89 %, and half
+    of these bends are beyond the prior's rho_max). This guards the level reached."""
     c, delta, _L, _P = _setup(scenario)
     model = TaskWrenchModel.FromComponent(scenario.pim.contact, c, delta)
     rng = np.random.default_rng(7)

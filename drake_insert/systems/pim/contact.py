@@ -10,10 +10,12 @@ and the CoP's density given the pins that touch there). Importance weights undo 
 
     P(insertable | history) = n_I pi_I / q_I / (n_I pi_I / q_I + n_N pi_N / q_N),
 
-with the class priors pi estimated once from prior draws. PIM gives up when it falls below
-`give_up_insertable_probability`: a probability, so one level holds whatever δ, Σ or the
-defect model are. The search maximizes P(success at x | insertable) over the insertable
-samples, exactly as PimPolicy does over its samples.
+with the class priors pi estimated once from prior draws. PIM gives up when the Bayes factor
+B = P(I | h) pi_N / (P(N | h) pi_I) falls below `give_up_bayes_factor`: on an insertable
+task 1/B is a martingale, so B < L happens with probability <= L (Ville's inequality)
+whatever delta, Sigma, the defect model or the share of insertable tasks are (for the
+exact B; the sampled one errs low, docs/PIM.md). The search maximizes P(success at x |
+insertable) over the insertable samples, exactly as PimPolicy does over its samples.
 """
 
 import dataclasses

@@ -86,8 +86,8 @@ def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_part_argument(parser: argparse.ArgumentParser, allow_all: bool = False) -> None:
-    extra = " (all: every library part, one row each)" if allow_all else ""
+def _add_part_argument(parser: argparse.ArgumentParser, all_means: str = "") -> None:
+    extra = f" (all: {all_means})" if all_means else ""
     parser.add_argument("--part", metavar="NAME", help=f"a library part (drake-insert parts){extra}")
 
 
@@ -328,11 +328,14 @@ def _cmd_bench(args) -> int:
     _check_output_path(args.json, "--json")
     results = {}
     only = args.only
-    scenario = LoadScenario(args.scenario, args.set)
+    if args.part and only != "sim":
+        raise ScenarioError(f"--part: only with --only sim (the station's real-time factor), not --only {only}")
+    scenario = LoadScenario(args.scenario, _part_overrides(args))
     if only in ("sim", "all"):
         from drake_insert.experiments.bench_sim import BenchSim
 
-        results["sim"] = BenchSim(scenario, repeats=args.repeats)
+        part = _part_overrides(args)[len(args.set) :]
+        results["sim"] = BenchSim(scenario, repeats=args.repeats, part_overrides=[*args.set, *part] if part else ())
     if only in ("occt", "all"):
         from drake_insert.experiments.bench_occt import BenchOcct
 
@@ -370,6 +373,42 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _PimBenchPolicy(text: str) -> str:
+    """An argparse type: a policy name, `all`, or `sb3:PATH` (an existing saved SB3 model)."""
+    from drake_insert.systems.pim.factory import POLICY_NAMES
+
+    if text in (*POLICY_NAMES, "all"):
+        return text
+    if text.startswith("sb3:"):
+        path = Path(text.removeprefix("sb3:"))
+        if path.suffix != ".zip" or not path.is_file():
+            raise argparse.ArgumentTypeError(f"{text!r}: expected sb3:PATH with PATH an existing .zip (a saved SB3 model)")
+        return text
+    raise argparse.ArgumentTypeError(
+        f"{text!r}: expected one of {', '.join(POLICY_NAMES)}, all, or sb3:PATH (a saved SB3 model .zip)"
+    )
+
+
+_PimBenchPolicy.__name__ = "policy"
+
+
+def _Sb3Factories(policies: list[str]) -> dict:
+    """The `sb3:PATH` policies' factories for RunPimBench (stable-baselines3 is the `rl` extra)."""
+    names = [p for p in policies if p.startswith("sb3:")]
+    if not names:
+        return {}
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        raise ScenarioError(f"--policy: {names[0]}: needs stable-baselines3 (pip install -e '.[rl]')") from None
+    from drake_insert.gym.sb3 import Sb3Policy
+
+    def Factory(path: str):
+        return lambda scenario: Sb3Policy(path, scenario)
+
+    return {name: Factory(name.removeprefix("sb3:")) for name in names}
+
+
 def _cmd_pim_bench(args) -> int:
     from drake_insert.experiments.pim_bench import FormatPimBench, RunPimBench
     from drake_insert.parameters import ApplyParams
@@ -377,6 +416,7 @@ def _cmd_pim_bench(args) -> int:
 
     _check_output_path(args.json, "--json")
     policies = list(POLICY_NAMES) if args.policy == "all" else [args.policy]
+    args.factories = _Sb3Factories(policies)
     if args.family:
         return _pim_bench_family(args, policies)
     if args.part == "all":
@@ -384,7 +424,13 @@ def _cmd_pim_bench(args) -> int:
     scenario = ApplyParams(LoadScenario(args.scenario, _part_overrides(args)), _load_params(args.params))
     feedback = args.feedback or scenario.pim.feedback
     results = RunPimBench(
-        scenario, policies, args.tasks, args.seed if args.seed is not None else 0, scenario.pim, feedback=feedback
+        scenario,
+        policies,
+        args.tasks,
+        args.seed if args.seed is not None else 0,
+        scenario.pim,
+        feedback=feedback,
+        factories=args.factories,
     )
     print(FormatPimBench(results))
     if args.json:
@@ -410,7 +456,9 @@ def _pim_bench_family(args, policies: list[str]) -> int:
     out = {}
     seed = args.seed if args.seed is not None else 0
     for name, scenario in scenarios.items():  # every variant loads before any runs
-        out[name] = RunPimBench(scenario, policies, args.tasks, seed, scenario.pim, feedback=args.feedback)
+        out[name] = RunPimBench(
+            scenario, policies, args.tasks, seed, scenario.pim, feedback=args.feedback, factories=args.factories
+        )
     print(FormatPimFamily(out))
     if args.json:
         WriteJsonAtomically(args.json, {"tasks": args.tasks, "seed": seed, "family": args.family, "variants": out})
@@ -428,7 +476,9 @@ def _pim_bench_parts(args, policies: list[str]) -> int:
     out = {}
     for name, scenario in scenarios.items():  # every part loads before any runs
         seed = args.seed if args.seed is not None else 0
-        results = RunPimBench(scenario, policies, args.tasks, seed, scenario.pim, feedback=args.feedback)
+        results = RunPimBench(
+            scenario, policies, args.tasks, seed, scenario.pim, feedback=args.feedback, factories=args.factories
+        )
         out[name] = results
         lines = FormatPimBench({f"{name} {policy}": m for policy, m in results.items()}).splitlines()
         print("\n".join(lines if len(out) == 1 else lines[2:]), flush=True)
@@ -464,6 +514,7 @@ LEARN_FILES = (
     "generations.csv",
     "checkpoint.pkl",
     "best_params.yaml",
+    "summary.yaml",
     "learning_curves.png",
     "parameter_correlation.png",
 )
@@ -474,7 +525,18 @@ def _cmd_learn(args) -> int:
     from drake_insert.learning.executors import MakeExecutor
     from drake_insert.learning.objectives import MakeObjective
 
-    overrides = _part_overrides(args)
+    family = None
+    if args.part == "all":
+        from drake_insert.cell.parts import PartNames
+
+        if args.group != "pim":
+            raise ScenarioError(f"--part all: only with --group pim (the geometric objective), not --group {args.group}")
+        family = tuple((name, tuple(_part_overrides(args, name))) for name in PartNames())
+        for _, part_overrides in family:  # every part loads before any worker starts
+            LoadScenario(args.scenario, part_overrides)
+        overrides = list(args.set)
+    else:
+        overrides = _part_overrides(args)
     scenario = LoadScenario(args.scenario, overrides)  # fail fast on a bad scenario, before any worker starts
     _check_outputs_in_folder(args.out, LEARN_FILES, "--out")
     _check_ray_address(args.ray_address)
@@ -493,7 +555,12 @@ def _cmd_learn(args) -> int:
         fine_tune=bool(args.init) or args.group == "all",
         range_fraction=args.range_fraction,
     )
-    objective = MakeObjective(args.group, args.scenario, overrides, num_tasks=args.tasks, num_episodes=args.episodes)
+    if family is not None:
+        from drake_insert.learning.objectives import PimFamilyObjective
+
+        objective = PimFamilyObjective(family, args.scenario, num_tasks=args.tasks)
+    else:
+        objective = MakeObjective(args.group, args.scenario, overrides, num_tasks=args.tasks, num_episodes=args.episodes)
     args.interrupt_note = f"; the finished evaluations are kept in {args.out}/evaluations.csv (--resume continues)"
     executor = MakeExecutor(args.executor, args.workers, args.ray_address)  # started by its first map
     try:
@@ -514,23 +581,95 @@ def _cmd_learn(args) -> int:
 
 
 def _cmd_campaign(args) -> int:
-    from drake_insert.experiments.campaign import PlotCampaign, RunCampaign
+    from drake_insert.experiments.campaign import CampaignInterrupted, PlotCampaign, RunCampaign
     from drake_insert.learning.executors import MakeExecutor
 
     _check_output_path(args.json, "--json")
     _check_figure_path(args.figure, "--figure")
     if args.log is not None:
         _check_output_folder(args.log, "--log")
+    episode_log = args.episode_log or (str(Path(args.json).with_suffix(".jsonl")) if args.json else None)
+    if args.resume and episode_log is None:
+        raise ScenarioError("--resume: needs the episode log of the run to continue (--episode-log, or --json)")
+    _check_output_path(episode_log, "--episode-log")
+    if episode_log is not None:
+        exists = Path(episode_log).exists()
+        if args.resume and not exists:
+            raise ScenarioError(f"--resume: '{episode_log}' does not exist; expected the episode log of the run to continue")
+        if exists and not args.resume:
+            raise ScenarioError(
+                f"--episode-log: '{episode_log}' exists (a campaign's episodes); --resume continues it, or remove it"
+            )
     overrides = _part_overrides(args)
     LoadScenario(args.scenario, overrides)  # fail fast on a bad scenario
     executor = MakeExecutor(args.executor, args.workers)
-    summary, rows = RunCampaign(args.scenario, overrides, args.episodes, args.seed or 0, executor, log_dir=args.log)
+    kept = f" in {episode_log} (--resume continues)" if episode_log else ""
+    try:
+        summary, rows = RunCampaign(
+            args.scenario,
+            overrides,
+            args.episodes,
+            args.seed or 0,
+            executor,
+            log_dir=args.log,
+            episode_log=episode_log,
+            resume=args.resume,
+        )
+    except CampaignInterrupted as e:
+        # The finished episodes count: their summary on stdout and in --json, marked partial.
+        from drake_insert.experiments.campaign import Summarize
+
+        args.interrupt_note = f"; {len(e.rows)} of {e.planned} episodes finished, kept{kept}"
+        _write_campaign(args, Summarize(e.rows), e.rows, e.planned)
+        if args.figure and e.rows:
+            PlotCampaign(e.rows, args.figure)
+        raise
+    _write_campaign(args, summary, rows, args.episodes)
+    if args.figure:
+        PlotCampaign(rows, args.figure)
+    return 0
+
+
+def _write_campaign(args, summary: dict, rows: list, planned: int) -> None:
+    """Prints the summary and writes --json (summary, every finished episode)."""
+    summary = {**summary, "episodes_planned": planned, "complete": len(rows) == planned}
     for key, value in summary.items():
         print(f"{key:<36} {value:.4g}" if isinstance(value, float) else f"{key:<36} {value}")
     if args.json:
         WriteJsonAtomically(args.json, {"summary": summary, "episodes": rows})
-    if args.figure:
-        PlotCampaign(rows, args.figure)
+
+
+def _cmd_episodes(args) -> int:
+    """Full-physics episodes of a part (or every part) with fixed parameters."""
+    from drake_insert.cell.parts import PartNames
+    from drake_insert.experiments.part_episodes import RunPartEpisodes
+    from drake_insert.learning.executors import MakeExecutor
+
+    _check_output_path(args.json, "--json")
+    params = _load_params(args.params)
+    names = PartNames() if args.part == "all" else [args.part or ""]
+    overrides = {name: _part_overrides(args, name or None) for name in names}
+    for name in names:  # every part loads before any runs
+        LoadScenario(args.scenario, overrides[name])
+    seed = args.seed if args.seed is not None else 0
+    out = {}
+    for name in names:
+        executor = MakeExecutor(args.executor, args.workers)
+        summary, rows = RunPartEpisodes(
+            args.scenario, overrides[name], params, args.episodes, seed, executor, insertable_only=args.insertable_only
+        )
+        out[name or "scenario"] = {"summary": summary, "episodes": rows}
+        s = summary
+        print(
+            f"{name or 'scenario':<16} success {s['successes']}/{s['episodes']} (insertable {s['successes_insertable']}"
+            f"/{s['insertable']})  attempts {s['mean_attempts_success']:.2f}  peak {s['peak_contact_force_N']:.2f} N"
+            f"  above 5 N {s['time_above_5N_s_max']:.3f} s  collisions {s['collisions_detected']}/{s['collisions_occurred']}"
+            f"  undetected {s['collisions_undetected']}  exceptions {s['uncaught_exceptions']}",
+            flush=True,
+        )
+    if args.json:
+        definition = {"scenario": args.scenario, "set": args.set, "params": args.params or "", "seed": seed}
+        WriteJsonAtomically(args.json, {**definition, "insertable_only": args.insertable_only, "parts": out})
     return 0
 
 
@@ -551,24 +690,81 @@ def _cmd_log_summary(args) -> int:
     return 0
 
 
-REPORT_FILES = ("fig4_tracking.png", "fig5_pim_insertion.png", "pim_benchmark.png", "report.json")
+REPORT_FILES = ("fig5_pim_insertion.png", "pim_benchmark.png", "report.json")
 
 
 def _cmd_report(args) -> int:
-    """Runs the Fig. 4 and 5 episodes and the PIM benchmark; writes the figures and
-    report.json (the measured numbers beside the paper's) into --out."""
+    """Runs the Fig. 5 episode and the PIM benchmark; writes the figures and report.json
+    (the measured numbers beside the paper's) into --out. Fig. 4 is `fig4`."""
     from drake_insert.experiments.plots import MakeReport
 
     _check_outputs_in_folder(args.out, REPORT_FILES, "--out")
     bench = _load_bench_json(args.bench_json) if args.bench_json else None
     scenario = LoadScenario(args.scenario, args.set)
     numbers = MakeReport(scenario, args.out, bench, args.tasks, args.greedy_tasks, args.seed if args.seed is not None else 0)
-    print(json.dumps({k: numbers[k] for k in ("fig4", "fig5")}, indent=1, default=_json_default))
+    print(json.dumps({"fig5": numbers["fig5"]}, indent=1, default=_json_default))
     from drake_insert.experiments.pim_bench import FormatPimBench
 
     print(FormatPimBench(numbers["pim_benchmark"]))
     WriteJsonAtomically(Path(args.out) / "report.json", numbers)
-    print(f"wrote {args.out}/fig4_tracking.png, fig5_pim_insertion.png, pim_benchmark.png, report.json")
+    print(f"wrote {args.out}/fig5_pim_insertion.png, pim_benchmark.png, report.json")
+    return 0
+
+
+def _Epochs(text: str) -> list[int]:
+    """An argparse type: comma-separated generation numbers, e.g. 0,3,6,9."""
+    try:
+        epochs = [int(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated generations, e.g. 0,3,6,9") from None
+    if not epochs or min(epochs) < 0 or len(set(epochs)) != len(epochs):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected distinct generations >= 0")
+    return epochs
+
+
+def _cmd_fig4(args) -> int:
+    """Fig. 4 from SLM epochs: the best low-phase params of --epochs generations of a learn
+    run, and two PIM-guided runs with the last of them, each --repeats times."""
+    from drake_insert.experiments.fig4 import Fig4PimRuns, Fig4Sets, Fig4Summary, PlotFig4, RunFig4
+    from drake_insert.learning.executors import MakeExecutor
+
+    _check_figure_path(args.figure, "--figure")
+    _check_output_path(args.json, "--json")
+    overrides = [*args.set, "occt.latency_model=recorded", f"ft_sensor.noise_std_N={args.noise_N}"]
+    LoadScenario(args.scenario, overrides)  # fail fast on a bad scenario or noise level
+    runs = Fig4Sets(args.generations, args.epochs)
+    runs += Fig4PimRuns(runs[-1].params)
+    executor = MakeExecutor(args.executor, args.workers)
+    with executor:
+        episodes = RunFig4(args.scenario, overrides, runs, args.repeats, args.seed or 0, executor)
+    run_summaries = Fig4Summary(runs, episodes)
+    summary = {
+        "command": {
+            "generations": args.generations,
+            "epochs": args.epochs,
+            "repeats": args.repeats,
+            "noise_std_N": args.noise_N,
+            "scenario": args.scenario,
+            "overrides": overrides,
+            "seed": args.seed or 0,
+        },
+        "horizontal_error_bound_m": 1e-4,
+        "runs": run_summaries,
+    }
+    title = (
+        f"Fig. 4: S (solid, {args.repeats} repeats) and SIA goals (dotted) relative to x*; generations "
+        f"{','.join(map(str, args.epochs))} of {Path(args.generations).name} and two PIM-guided runs; "
+        f"F/T noise {args.noise_N:g} N"
+    )
+    PlotFig4(episodes, args.figure, title)
+    for label, run in run_summaries.items():
+        print(
+            f"{label:<24} success {run['all_succeeded']}  attempts {run['attempts']}  t_insert {run['insertion_time_s']}  "
+            f"max horizontal {run['max_horizontal_tracking_error_m']:.2g} m  sensor F {run['max_sensor_force_N']:.3f} N"
+        )
+    if args.json:
+        WriteJsonAtomically(args.json, summary)
+    print(f"wrote {args.figure}" + (f", {args.json}" if args.json else ""))
     return 0
 
 
@@ -605,6 +801,7 @@ def MakeParser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="benchmarks that print figures (medians, side-by-side ratios)")
     _add_scenario_arguments(bench)
+    _add_part_argument(bench)
     bench.add_argument("--only", choices=["sim", "occt", "slm", "occt-vs-diffik", "log", "gym", "all"], default="all")
     bench.add_argument("--repeats", type=_Integer(1), default=3)
     bench.add_argument("--json", metavar="OUT.json", help="write the figures as JSON")
@@ -612,8 +809,13 @@ def MakeParser() -> argparse.ArgumentParser:
 
     pim = sub.add_parser("pim-bench", help="PIM and its baselines on the geometric task simulator")
     _add_scenario_arguments(pim)
-    _add_part_argument(pim, allow_all=True)
-    pim.add_argument("--policy", choices=[*POLICY_NAMES, "all"], default="all")
+    _add_part_argument(pim, "every library part, one row each")
+    pim.add_argument(
+        "--policy",
+        type=_PimBenchPolicy,
+        default="all",
+        help=f"{', '.join(POLICY_NAMES)}, all, or sb3:PATH (a saved Stable-Baselines3 model, the rl extra; docs/GYM.md)",
+    )
     pim.add_argument("--tasks", type=_Integer(1), default=500)
     pim.add_argument("--params", metavar="PARAMS.yaml", help="Table I parameters (e.g. best_params.yaml from learn)")
     pim.add_argument("--json", metavar="OUT.json", help="write the metrics as JSON")
@@ -627,7 +829,7 @@ def MakeParser() -> argparse.ArgumentParser:
 
     learn = sub.add_parser("learn", help="SLM: CMA-ES over a Table I parameter group")
     _add_scenario_arguments(learn)
-    _add_part_argument(learn)
+    _add_part_argument(learn, "the pim group over tasks spread over every library part")
     learn.add_argument("--group", choices=["low", "pim", "all"], required=True)
     learn.add_argument("--generations", type=_Integer(1), default=10)
     learn.add_argument("--popsize", type=_Integer(2), default=None)
@@ -638,7 +840,9 @@ def MakeParser() -> argparse.ArgumentParser:
     learn.add_argument("--resume", action="store_true", help="continue the run in --out")
     learn.add_argument("--init", metavar="PARAMS.yaml", help="start from these parameters (fine-tune mode)")
     learn.add_argument("--range-fraction", type=_Fraction, default=0.2, help="fine-tune box, fraction of each range")
-    learn.add_argument("--tasks", type=_Integer(1), default=100, help="pim group: tasks per evaluation")
+    learn.add_argument(
+        "--tasks", type=_Integer(1), default=100, help="pim group: tasks per evaluation (--part all: over all parts)"
+    )
     learn.add_argument("--episodes", type=_Integer(1), default=1, help="low/all groups: episodes per evaluation")
     learn.set_defaults(run=_cmd_learn)
 
@@ -651,7 +855,28 @@ def MakeParser() -> argparse.ArgumentParser:
     campaign.add_argument("--json", metavar="OUT.json", help="write the summary and every episode as JSON")
     campaign.add_argument("--figure", metavar="OUT.png", help="write the force histograms")
     campaign.add_argument("--log", metavar="DIR", help="write each episode's MCAP log into DIR (seed_<seed>.mcap)")
+    campaign.add_argument(
+        "--episode-log",
+        metavar="OUT.jsonl",
+        help="append every finished episode there as it finishes (default with --json: OUT.jsonl beside it)",
+    )
+    campaign.add_argument(
+        "--resume", action="store_true", help="continue the campaign in the episode log: run only the episodes it lacks"
+    )
     campaign.set_defaults(run=_cmd_campaign)
+
+    episodes = sub.add_parser("episodes", help="full-physics episodes of a part with fixed parameters (transfer)")
+    _add_scenario_arguments(episodes)
+    _add_part_argument(episodes, "every library part in turn")
+    episodes.add_argument("--params", metavar="PARAMS.yaml", help="Table I parameters (e.g. best_params.yaml from learn)")
+    episodes.add_argument("--episodes", type=_Integer(1), default=10, help="episodes per part (default: %(default)s)")
+    episodes.add_argument(
+        "--insertable-only", action="store_true", help="skip the instances that no pose inserts (counted in the summary)"
+    )
+    episodes.add_argument("--executor", choices=["serial", "process", "ray"], default="serial")
+    episodes.add_argument("--workers", type=_Integer(1), default=None, help="default: one per core")
+    episodes.add_argument("--json", metavar="OUT.json", help="write every part's summary and episodes as JSON")
+    episodes.set_defaults(run=_cmd_episodes)
 
     log = sub.add_parser("log", help="read episode logs (MCAP) written with --log")
     log_sub = log.add_subparsers(dest="log_command", required=True, parser_class=_Parser)
@@ -663,7 +888,7 @@ def MakeParser() -> argparse.ArgumentParser:
     parts = sub.add_parser("parts", help="list the part library (models/parts) with pins, pegs, tolerances and body")
     parts.set_defaults(run=_cmd_parts)
 
-    report = sub.add_parser("report", help="the paper's experiment figures (Figs. 4, 5, PIM benchmark) as PNGs")
+    report = sub.add_parser("report", help="the paper's experiment figures (Fig. 5, PIM benchmark) as PNGs")
     _add_scenario_arguments(report)
     report.add_argument("--out", default="docs/figures", help="figure directory (default: %(default)s)")
     report.add_argument("--tasks", type=_Integer(1), default=200, help="PIM benchmark tasks (default: %(default)s)")
@@ -674,6 +899,18 @@ def MakeParser() -> argparse.ArgumentParser:
         "--bench-json", metavar="PIM_BENCH.json", help="use the results of `pim-bench --json` instead of running it"
     )
     report.set_defaults(run=_cmd_report)
+
+    fig4 = sub.add_parser("fig4", help="Fig. 4 from SLM epochs: a low-phase run's generations and two PIM-guided runs")
+    _add_scenario_arguments(fig4)
+    fig4.add_argument("--generations", required=True, metavar="GENERATIONS.csv", help="a `learn --group low` generations.csv")
+    fig4.add_argument("--epochs", type=_Epochs, default=[0, 3, 6, 9], help="generations to show (default: 0,3,6,9)")
+    fig4.add_argument("--repeats", type=_Integer(1), default=3, help="episodes per set, seeds differ (default: %(default)s)")
+    fig4.add_argument("--noise-N", type=float, default=0.1, help="F/T noise standard deviation, N (default: %(default)s)")
+    fig4.add_argument("--executor", choices=["serial", "process"], default="process")
+    fig4.add_argument("--workers", type=_Integer(1), default=None, help="default: one per core")
+    fig4.add_argument("--figure", default="docs/figures/fig4_tracking.png", help="(default: %(default)s)")
+    fig4.add_argument("--json", metavar="OUT.json", help="the runs' params and numbers")
+    fig4.set_defaults(run=_cmd_fig4)
     return parser
 
 

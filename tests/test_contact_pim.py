@@ -108,8 +108,8 @@ def test_the_simulated_wrench_reads_back_as_the_touching_tips_within_the_noise(s
         cops.append(obs.cop_xy_m)
     cops = np.array(cops)
     np.testing.assert_allclose(cops.mean(axis=0), P[6] + d[6], atol=0.15 * MM)
-    # Mini45 noise over 28 ms at 1 kHz and 1.9 N: sqrt((1/752)² + (0.107/16)²) / (sqrt(28) 1.9) = 0.68 mm.
-    assert 0.6 * MM < cops.std(axis=0).mean() < 0.76 * MM
+    # Mini45 noise over 52 ms at 1 kHz and 1.8 N: sqrt((1/752)² + (0.107/16)²) / (sqrt(52) 1.8) = 0.52 mm.
+    assert 0.46 * MM < cops.std(axis=0).mean() < 0.58 * MM
     assert SimulateWrench(model, P, d, np.zeros(2), np.array([0.0, -0.1 * MM]), delta, L, rng) is None  # it inserts
 
 
@@ -144,8 +144,9 @@ def test_insertable_mask_is_the_smallest_enclosing_circle_test():
     from drake_insert.cell.components import is_insertable
 
     rng = np.random.default_rng(1)
-    for p_bend, rho, delta in [(0.5, 0.3 * MM, 0.2 * MM), (0.25, 0.4 * MM, 0.1 * MM)]:
-        d = DefectModel(p_bend, rho).sample_pin_offsets_m(8, rng, size=1500)
+    # 14 pins with p_bend 0.3: groups of 0 to ~10 bent pins, each tested on its own.
+    for pins, p_bend, rho, delta in [(8, 0.5, 0.3 * MM, 0.2 * MM), (8, 0.25, 0.4 * MM, 0.1 * MM), (14, 0.3, 0.2 * MM, 0.15 * MM)]:
+        d = DefectModel(p_bend, rho).sample_pin_offsets_m(pins, rng, size=1500)
         got = InsertableMask(d, delta)
         assert got.tolist() == [is_insertable(x, delta) for x in d]
         assert 0.2 < got.mean() < 0.9  # both classes exercised
@@ -181,7 +182,7 @@ def test_one_contact_failure_puts_the_defect_mass_on_the_pin_that_touched(scenar
 
 
 def test_tasks_with_one_bent_pin_insert_within_five_contact_attempts(scenario):
-    """The issue asks >= 90 % within 5 attempts. Measured: 53 % with contact feedback and
+    """The issue asks >= 90 % within 5 attempts. Measured (point cell's contact model): 53 % with contact feedback and
     60 % with pass/fail on these 30 tasks (tools/pim_bent_pin.py): after the first failure
     the contacts tell little more than that the tried pose was wrong, so the bend's
     direction is searched (docs/PIM.md: no direction-blind policy exceeds 89 %, and half
@@ -206,7 +207,7 @@ def test_non_insertable_sockets_are_all_given_up_with_contact_feedback(scenario)
     directions: every one is given up (pass/fail PIM gives up on 3 of them, after 18-19).
     The issue asks within 8 failures: 11.4 on average at the default Bayes-factor level
     0.005, 7.25 at 0.02 (9.4 with the earlier P(insertable) < 0.1; docs/PIM.md: the level
-    that keeps false give-ups under 2 %), each below the level when it gave up."""
+    that keeps false give-ups under 2 %), each below the level when it gave up (the point cell's contact model)."""
     c, delta, _L, _P = _setup(scenario)
     model = TaskWrenchModel.FromComponent(scenario.pim.contact, c, delta)
     pim = _contact_pim(scenario)

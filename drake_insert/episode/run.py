@@ -19,7 +19,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_insert.cell.arm import MakeArmPlant
-from drake_insert.cell.components import ComponentInstance, tolerance_m
+from drake_insert.cell.components import ComponentInstance, pin_tolerances_m, tolerance_m
 from drake_insert.cell.kinematics import CellPoses, SocketKinematics
 from drake_insert.cell.models import JOINT_NAMES
 from drake_insert.episode.metrics import ForceMetricsFromSamples, PeakSensorForce_N
@@ -66,6 +66,29 @@ class InsertionDiagram:
     cell: CellFrame | None = None  # what SIA knows of the cell (the perceived board, tolerance)
 
 
+def MakeOcct(scenario: Scenario, poses: CellPoses, seed: int) -> tuple[MultibodyPlant, Occt]:
+    """The arm's kinematic model and OCCT for the scenario's cell, its contact phase no
+    faster than SafeContactSpeed (the episode's and InsertControl-v0's)."""
+    arm_plant, _ = MakeArmPlant(scenario.component, ur10_parameters=scenario.hardware.arm_parameters())
+    occt_config = dataclasses.replace(
+        scenario.occt,
+        contact=dataclasses.replace(
+            scenario.occt.contact, max_velocity_m_s=min(scenario.occt.contact.max_velocity_m_s, SafeContactSpeed(scenario))
+        ),
+    )
+    occt = Occt(
+        arm_plant,
+        occt_config,
+        poses.R_WS,
+        poses.q_start,
+        scenario.faults.planner_infeasible_goal_id,
+        seed=seed,
+        # latency_model "recorded": each plan also waits for the command to reach the arm.
+        command_latency_s=scenario.driver.latency_s,
+    )
+    return arm_plant, occt
+
+
 def BuildInsertionDiagram(
     scenario: Scenario,
     seed: int | None = None,
@@ -82,26 +105,8 @@ def BuildInsertionDiagram(
     builder = DiagramBuilder()
     station, poses = (station_factory or MakeStation)(scenario, meshcat=meshcat, instance=instance)
     builder.AddNamedSystem("station", station)
-    arm_plant, _ = MakeArmPlant(scenario.component, ur10_parameters=scenario.hardware.arm_parameters())
-    occt_config = dataclasses.replace(
-        scenario.occt,
-        contact=dataclasses.replace(
-            scenario.occt.contact, max_velocity_m_s=min(scenario.occt.contact.max_velocity_m_s, SafeContactSpeed(scenario))
-        ),
-    )
-    occt = builder.AddNamedSystem(
-        "occt",
-        Occt(
-            arm_plant,
-            occt_config,
-            poses.R_WS,
-            poses.q_start,
-            scenario.faults.planner_infeasible_goal_id,
-            seed=seed,
-            # latency_model "recorded": each plan also waits for the command to reach the arm.
-            command_latency_s=scenario.driver.latency_s,
-        ),
-    )
+    arm_plant, occt_system = MakeOcct(scenario, poses, seed)
+    occt = builder.AddNamedSystem("occt", occt_system)
     cell = CellFrame(poses.X_WB_perceived, scenario.task.insertion_depth_m, tolerance_m(scenario.component, scenario.board))
     sia = builder.AddNamedSystem(
         "sia", SafeInsertionAgent(scenario.sia, cell, poses.p_WS_start_m, 1.0 / scenario.ft_sensor.rate_hz)
@@ -121,12 +126,19 @@ def BuildInsertionDiagram(
     builder.Connect(station.GetOutputPort("tool_pose"), sia.GetInputPort("tool_pose"))
     builder.Connect(sia.GetOutputPort("tare_request"), station.GetInputPort("tare_request"))
     builder.Connect(sia.GetOutputPort("failed_attempt"), policy_system.GetInputPort("failed_attempt"))
+    builder.Connect(sia.GetOutputPort("inserted"), policy_system.GetInputPort("inserted"))
     builder.Connect(policy_system.GetOutputPort("proposal"), sia.GetInputPort("proposal"))
     if station.HasOutputPort("fault"):
         builder.Connect(station.GetOutputPort("fault"), sia.GetInputPort("fault"))
     if meshcat is not None:
         viz = builder.AddNamedSystem(
-            "insertion_visualizer", InsertionVisualizer(meshcat, poses.X_WB_perceived, cell.xy_tolerance_m)
+            "insertion_visualizer",
+            InsertionVisualizer(
+                meshcat,
+                poses.X_WB_perceived,
+                scenario.component.nominal_pin_xy_m(),
+                pin_tolerances_m(scenario.component, scenario.board),
+            ),
         )
         builder.Connect(sia.GetOutputPort("mode"), viz.GetInputPort("mode"))
         builder.Connect(occt.GetOutputPort("cartesian_trajectory"), viz.GetInputPort("cartesian_trajectory"))
@@ -155,6 +167,9 @@ class EpisodeResult:
     timeline: list  # [(t, Mode)]
     poses: CellPoses
     instance: ComponentInstance
+    # The policy after the episode: told of the insertion if there was one (PIM's online
+    # prior update); RunEpisode(..., policy=result.policy) carries it to the next task.
+    policy: AdaptationPolicy | None = None
 
 
 def RunEpisode(
@@ -225,8 +240,10 @@ def MakeRecorder(
 def EpisodeEnded(built: InsertionDiagram, root_context):
     """A function of no arguments that returns SIA's outcome once the episode is over (SIA
     ended it and OCCT no longer tracks: a failure lifts first; or SIA ended it and the
-    station latched a fault: the robot was stopped and moves no more), else ""."""
+    station latched a fault: the robot was stopped and moves no more; and the policy has
+    been told of an insertion, within one policy period), else ""."""
     sia_context = built.sia.GetMyContextFromRoot(root_context)
+    policy_context = built.policy.GetMyContextFromRoot(root_context)
     occt_context = built.occt.GetMyContextFromRoot(root_context)
     station_context = built.station.GetMyContextFromRoot(root_context)
     episode, status = built.sia.GetOutputPort("episode"), built.occt.GetOutputPort("status")
@@ -234,7 +251,7 @@ def EpisodeEnded(built: InsertionDiagram, root_context):
 
     def ended() -> str:
         stats = episode.Eval(sia_context)
-        if stats.outcome == Outcome.RUNNING:
+        if stats.outcome == Outcome.RUNNING or built.policy.success_pending(policy_context):
             return ""
         if status.Eval(occt_context).state != TrackingState.TRACKING or (fault is not None and fault.Eval(station_context)):
             return stats.outcome
@@ -255,10 +272,16 @@ def ReportEpisode(scenario: Scenario, built: InsertionDiagram, context, wall_s: 
     force = ForceMetricsFromSamples(times, forces, scenario.sia.collision_threshold_N, detected_times_s=stats.collision_times_s)
     outcome = stats.outcome if stats.outcome != Outcome.RUNNING else Outcome.FAILED
     reason = stats.reason if stats.outcome != Outcome.RUNNING else "sim_time_limit"
-    # Final XY error: the largest horizontal distance of a pin tip from its true hole centre.
-    task = Task.FromInstance(built.instance)
+    # Final XY error: the largest horizontal distance of a pin tip from its true hole centre
+    # (at the last attempt's commanded yaw, which OCCT reaches within occt.reached_yaw_tolerance_rad).
+    task = Task.FromInstance(built.instance, scenario.component.nominal_pin_xy_m())
     p_B = built.poses.X_WB_perceived.inverse().multiply(p_WS[-1]) if len(p_WS) else np.zeros(3)
-    final_xy_error = WorstPinError_m(task, p_B[:2])
+    yaw = stats.attempted_yaw_rad[-1] if stats.attempted_yaw_rad else 0.0
+    final_xy_error = WorstPinError_m(task, p_B[:2] if yaw == 0.0 else np.array([p_B[0], p_B[1], yaw]))
+    # The measured yaw of S about its axis from the perceived board's orientation at the end.
+    q_last = logs["measured_joint_state"].data()[:6, -1] if len(times) else built.poses.q_start
+    R = built.poses.R_WS.matrix().T @ SocketKinematics(built.arm_plant).X_WS(q_last).rotation().matrix()
+    final_yaw = float(np.arctan2(R[1, 0], R[0, 0]))
     infeasible = reason.startswith("infeasible")
     failed = outcome != Outcome.SUCCESS
     # Eq. (5)'s F is the sensor's, as on the robot: the tared F/T reading carries the
@@ -274,6 +297,8 @@ def ReportEpisode(scenario: Scenario, built: InsertionDiagram, context, wall_s: 
         "collisions": stats.collisions,
         "collisions_occurred": force.collisions_occurred,
         "collisions_undetected": force.collisions_undetected,
+        "collisions_unalarmed_within_tolerance": force.collisions_unalarmed_within_tolerance,
+        "unalarmed_stretches": force.unalarmed_stretches,
         "max_contact_force_N": force.max_contact_force_N,
         "max_sensor_force_N": sensor_force_N,
         "time_above_5N_s": force.time_above_5N_s,
@@ -281,6 +306,7 @@ def ReportEpisode(scenario: Scenario, built: InsertionDiagram, context, wall_s: 
         "max_tare_residual_N": stats.max_tare_residual_N,
         "insertion_time_s": stats.t_insert_s,
         "final_xy_error_m": final_xy_error,
+        "final_yaw_rad": final_yaw,
         "max_horizontal_tracking_error_m": _MaxHorizontalDeviation(times, p_WS, mode),
         "reward": reward,
         "sim_time_s": sim_time_s,
@@ -290,11 +316,22 @@ def ReportEpisode(scenario: Scenario, built: InsertionDiagram, context, wall_s: 
         "faults_injected": InjectedFaults(scenario),
         "timeline": timeline,
         "attempted_xy_m": stats.attempted_xy_m,
+        "attempted_yaw_rad": stats.attempted_yaw_rad,
         "collision_times_s": stats.collision_times_s,
         "instance": built.instance.to_dict(),
     }
+    policy = built.policy.policy(built.policy.GetMyContextFromRoot(context))
     return EpisodeResult(
-        report, times, forces, logs["tared_wrench"].data().T, p_WS, mode, list(stats.timeline), built.poses, built.instance
+        report,
+        times,
+        forces,
+        logs["tared_wrench"].data().T,
+        p_WS,
+        mode,
+        list(stats.timeline),
+        built.poses,
+        built.instance,
+        policy,
     )
 
 
@@ -318,14 +355,19 @@ def InjectedFaults(scenario: Scenario) -> list[str]:
     return faults
 
 
-def _MaxHorizontalDeviation(times_s: np.ndarray, p_WS: np.ndarray, mode: np.ndarray) -> float:
-    """Largest horizontal deviation of the socket from the vertical line it started each
-    INSERT stint on (the vertical moves of Fig. 4)."""
-    worst = 0.0
-    inserting = mode == int(Mode.INSERT)
+def HorizontalDeviation_m(p_WS: np.ndarray, mode: np.ndarray) -> np.ndarray:
+    """Per sample: the horizontal distance of the socket from the vertical line it started
+    its INSERT stint on (the vertical moves of Fig. 4); NaN outside INSERT."""
+    deviation = np.full(len(p_WS), np.nan)
+    inserting = np.asarray(mode) == int(Mode.INSERT)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], inserting.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2]):
         segment = p_WS[start:stop, :2]
-        if len(segment):
-            worst = max(worst, float(np.max(np.linalg.norm(segment - segment[0], axis=1))))
-    return worst
+        deviation[start:stop] = np.linalg.norm(segment - segment[0], axis=1)
+    return deviation
+
+
+def _MaxHorizontalDeviation(times_s: np.ndarray, p_WS: np.ndarray, mode: np.ndarray) -> float:
+    """Largest horizontal deviation of the socket during INSERT (0 without an INSERT)."""
+    deviation = HorizontalDeviation_m(p_WS, mode)
+    return float(np.nanmax(deviation)) if np.any(np.isfinite(deviation)) else 0.0

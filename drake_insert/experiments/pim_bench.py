@@ -10,6 +10,7 @@ a table.
 import dataclasses
 import math
 import sys
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from drake_insert.cell.components import pin_tolerances_m
 from drake_insert.episode.rewards import PimReward
 from drake_insert.episode.tasks import RunTask, SampleTasks, TaskResult, TaskWrenchModel
 from drake_insert.scenario import Scenario
+from drake_insert.systems.pim.api import AdaptationPolicy
 from drake_insert.systems.pim.config import PimConfig
 from drake_insert.systems.pim.factory import MakePolicy
 
@@ -69,9 +71,11 @@ def RunPimBench(
     progress: bool = True,
     max_trials: int = 20,
     feedback: str | None = None,
+    factories: Mapping[str, Callable[[Scenario], AdaptationPolicy]] | None = None,
 ) -> dict:
-    """Runs the named policies (pim, random, spiral, greedy) on the same num_tasks tasks
-    and returns {policy name: metrics} (see Summarize). Task i uses policy seed
+    """Runs the named policies (pim, random, spiral, greedy, or a name of `factories`, which
+    make a policy for the scenario: e.g. `sb3:PATH`, gym/sb3.py) on the same num_tasks
+    tasks and returns {policy name: metrics} (see Summarize). Task i uses policy seed
     (seed, i) for every policy. A progress bar goes to stderr when it is a terminal."""
     if num_tasks < 1:
         raise ValueError(f"num_tasks: {num_tasks} is not allowed; expected an integer >= 1")
@@ -86,18 +90,28 @@ def RunPimBench(
     if feedback == "contact":
         wrench_model = TaskWrenchModel.FromComponent(pim_config.contact, scenario.component, delta_m)
     tasks = SampleTasks(scenario, num_tasks, seed)
-    insertable = np.array([task.insertable(delta_m) for task in tasks], dtype=bool)
+    # With a board yaw error a task is insertable when some (x, y, theta) inserts; the
+    # tasks some (x, y) inserts are counted too (translation_insertable_tasks).
+    turn = scenario.perception.sigma_yaw_rad > 0 or bool(scenario.instance.perception_yaw_error_rad)
+    insertable = np.array([task.insertable(delta_m, turn=turn) for task in tasks], dtype=bool)
+    by_translation = np.array([task.insertable(delta_m) for task in tasks], dtype=bool) if turn else insertable
     task_seeds = [int(np.random.SeedSequence([seed, i]).generate_state(1)[0]) for i in range(num_tasks)]
     show = progress and sys.stderr.isatty()
     out = {}
     for name in policies:
-        policy = MakePolicy(name, scenario, pim_config)
+        policy = factories[name](scenario) if factories and name in factories else MakePolicy(name, scenario, pim_config)
         results = []
         for i, (task, task_seed) in enumerate(zip(tasks, task_seeds)):
             results.append(RunTask(policy, task, delta_m, max_trials, task_seed, wrench_model))
             if show:
                 _progress(name, i + 1, num_tasks)
         out[name] = Summarize(results, insertable, max_trials)
+        if turn:
+            out[name]["translation_insertable_tasks"] = int(by_translation.sum())
+            ok = np.array([r.success for r in results])
+            out[name]["success_rate_translation_insertable"] = (
+                float(np.mean(ok[by_translation])) if by_translation.any() else math.nan
+            )
     return out
 
 

@@ -91,6 +91,38 @@ class PimObjective:
 
 
 @dataclass
+class PimFamilyObjective:
+    """Eq. (1)'s expectation over component types for the `pim` group: eq. (6) over tasks
+    spread evenly over a family of parts (one PimObjective of num_tasks / len(parts)
+    tasks each, the remainder to the first parts), averaged over all the tasks."""
+
+    parts: tuple  # ((name, overrides), ...)
+    scenario_file: str
+    num_tasks: int = 108
+    metric_names: tuple = ("success_rate", "mean_trials", "t_comp_s")
+
+    def objectives(self) -> list[PimObjective]:
+        n, parts = self.num_tasks, self.parts
+        return [
+            PimObjective(self.scenario_file, tuple(overrides), num_tasks=n // len(parts) + (k < n % len(parts)))
+            for k, (_, overrides) in enumerate(parts)
+        ]
+
+    def Definition(self) -> dict:
+        """What defines this objective (run.yaml; a resumed run must have the same)."""
+        return {"family": {name: o.Definition() for (name, _), o in zip(self.parts, self.objectives())}}
+
+    def evaluate(self, params: Mapping[str, Value], seed: int) -> Evaluation:
+        results = [(o.num_tasks, o.evaluate(params, seed + 1000 * k)) for k, o in enumerate(self.objectives())]
+        total = sum(n for n, _ in results)
+        mean = lambda get: float(sum(n * get(e) for n, e in results) / total)  # noqa: E731
+        return Evaluation(
+            reward=mean(lambda e: e.reward),
+            metrics={name: mean(lambda e, name=name: e.metrics[name]) for name in self.metric_names},
+        )
+
+
+@dataclass
 class EpisodeObjective:
     """Eq. (5) averaged over `num_episodes` full-physics episodes (seeds derived from the
     evaluation seed). feasible=True: perfect socket and perception; False: component
@@ -144,21 +176,33 @@ class EpisodeObjective:
             f"one of {LATENCY_MODELS}",
         )
 
-    def evaluate(self, params: Mapping[str, Value], seed: int) -> Evaluation:
-        from drake_insert.episode.run import RunEpisode
+    def scenario(self):
         from drake_insert.scenario import LoadScenario
 
         overrides = [f"occt.latency_model={self.occt_latency_model}", *self.overrides]
         if self.feasible:
             overrides += ["instance.sample_defects=false", "instance.sample_perception_error=false"]
-        scenario = LoadScenario(self.scenario_file, overrides)
-        rows = []
-        for k in range(self.num_episodes):
-            episode_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
-            task_seed = int(np.random.SeedSequence([self.task_seed, k]).generate_state(1)[0])
-            instance = None if self.feasible else InfeasibleNominalInstance(scenario, task_seed)
-            report = RunEpisode(scenario, params=dict(params), seed=episode_seed, instance=instance).report
-            rows.append(report)
+        return LoadScenario(self.scenario_file, overrides)
+
+    def episode(self, params: Mapping[str, Value], seed: int, k: int, scenario=None) -> dict:
+        """The report of episode k of an evaluation with this seed (its socket is the k-th
+        of task_seed's, the same for every params)."""
+        from drake_insert.episode.run import RunEpisode
+
+        scenario = scenario if scenario is not None else self.scenario()
+        episode_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+        task_seed = int(np.random.SeedSequence([self.task_seed, k]).generate_state(1)[0])
+        instance = None if self.feasible else InfeasibleNominalInstance(scenario, task_seed)
+        return RunEpisode(scenario, params=dict(params), seed=episode_seed, instance=instance).report
+
+    def evaluate(self, params: Mapping[str, Value], seed: int) -> Evaluation:
+        scenario = self.scenario()
+        rows = [self.episode(params, seed, k, scenario) for k in range(self.num_episodes)]
+        return self.Aggregate(rows)
+
+    @staticmethod
+    def Aggregate(rows: list[dict]) -> Evaluation:
+        """Eq. (5) and the metrics averaged over episode reports."""
         mean = lambda key: float(np.mean([float(r[key]) for r in rows]))  # noqa: E731
         return Evaluation(
             reward=mean("reward"),
@@ -187,7 +231,7 @@ def InfeasibleNominalInstance(scenario, seed: int, max_draws: int = 10000):
     rng = np.random.default_rng(seed)
     for _ in range(max_draws):
         instance = sample_instance(scenario.component, scenario.defects, scenario.perception, scenario.instance, rng)
-        task = Task.FromInstance(instance)
+        task = Task.FromInstance(instance, scenario.component.nominal_pin_xy_m())
         if not task.feasible(np.zeros(2), delta) and task.insertable(delta):
             return instance
     raise ValueError(f"defects/perception: no instance in {max_draws} draws has an infeasible but insertable perceived pose")

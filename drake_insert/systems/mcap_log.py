@@ -11,7 +11,7 @@ and the SIA timeline from a log alone.
 import json
 import struct
 import time
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,9 +21,9 @@ from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
 
 from drake_insert.systems import ros2_messages as ros2
+from drake_insert.systems.mcap_file import McapFileWriter, McapMessage
 
 TOPIC_JOINT_STATE = "/joint_states"
 TOPIC_TARED_WRENCH = "/ft_sensor/tared_wrench"  # the tared F/T reading, sensor frame
@@ -67,7 +67,7 @@ class EpisodeLogWriter:
         self.path = Path(path)
         self._file = open(self.path, "wb")  # noqa: SIM115 (open until close(); written as the episode runs)
         self._wall_clock = wall_clock
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer = McapFileWriter(self._file, chunk_size=chunk_size)
         self._writer.start(profile="ros2", library="drake_insert")
         self._schemas = {
             name: self._writer.register_schema(name, SchemaEncoding.ROS2, ros2.SchemaText(name).encode())
@@ -108,6 +108,18 @@ class EpisodeLogWriter:
     def wrench(self, topic: str, t_s: float, frame_id: str, force_N: Sequence[float], torque_Nm: Sequence[float]) -> None:
         self._add(topic, ros2.WRENCH_STAMPED, t_s, self._wrench[frame_id].encode, (*force_N, *torque_Nm))
 
+    def wrenches(self, topic: str, frame_id: str, times_s: Sequence[float], wrenches: Sequence[Sequence[float]]) -> None:
+        """Many WrenchStamped at once: times (n,) in order, rows [f; tau] (n, 6)."""
+        if not len(times_s):
+            return
+        channel = self._channel(topic, ros2.WRENCH_STAMPED)
+        if times_s[0] < self._last_s.get(channel, 0.0) or any(b < a for a, b in zip(times_s, times_s[1:])):
+            raise ValueError(f"{topic}: times are not in order after the topic's last message")
+        self._last_s[channel] = times_s[-1]
+        encode = self._wrench[frame_id].encode
+        wall_ns = time.time_ns() if self._wall_clock else 0
+        self._pending.extend((channel, t, encode, tuple(w), wall_ns) for t, w in zip(times_s, wrenches, strict=True))
+
     def pose(self, topic: str, t_s: float, p_m: Sequence[float], quaternion_wxyz: Sequence[float]) -> None:
         """A PoseStamped in the world frame (quaternion given w first, as Drake's)."""
         w, x, y, z = quaternion_wxyz
@@ -118,18 +130,22 @@ class EpisodeLogWriter:
 
     def flush(self) -> None:
         """Encodes and writes every queued message, then flushes the file."""
-        add = self._writer.add_message
-        for channel, t_s, encode, numbers, wall_ns in self._pending:
-            log_ns = round(t_s * 1e9)
-            sec, nanosec = divmod(log_ns, 1_000_000_000)
-            if encode is None:
-                assert isinstance(numbers, str)
-                data = ros2.EncodeString(numbers)
-            else:
-                data = encode(sec, nanosec, *numbers)
-            add(channel, log_time=log_ns, data=data, publish_time=wall_ns or log_ns)
+        encode_string = ros2.EncodeString
+
+        def Records() -> Iterator[McapMessage]:
+            for channel, t_s, encode, numbers, wall_ns in self._pending:
+                log_ns = round(t_s * 1e9)
+                if encode is None:
+                    assert isinstance(numbers, str)
+                    data = encode_string(numbers)
+                else:
+                    sec, nanosec = divmod(log_ns, 1_000_000_000)
+                    data = encode(sec, nanosec, *numbers)
+                yield channel, log_ns, wall_ns or log_ns, data
+
+        self._writer.add_messages(Records())
         self._pending.clear()
-        self._writer.flush()  # type: ignore[no-untyped-call]
+        self._writer.flush()
 
     def close(self, report: dict[str, Any] | None = None, error: str = "") -> None:
         """Adds the report (JSON attachment + metadata of its scalar entries) or the error
@@ -153,7 +169,7 @@ class EpisodeLogWriter:
                 )
             if metadata:
                 self._writer.add_metadata(REPORT_METADATA, metadata)
-            self._writer.finish()  # type: ignore[no-untyped-call]
+            self._writer.finish()
         finally:
             self._file.close()
 

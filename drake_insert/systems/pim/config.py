@@ -18,6 +18,9 @@ class PimConfig:
     num_elite: int = 15  # Nelite: CMA-ES parents (option CMA_mu), at most population_size
     sigma_x_m: float = 0.0003  # Σx: assumed std of the true nominal pose about the perceived one (m)
     sigma_y_m: float = 0.0003  # Σy: same along y (m)
+    # Σθ: assumed std of the board's true yaw about the perceived one (rad). 0: PIM searches
+    # the offset (x, y), as in the paper; > 0: the pose (x, y, θ) (docs/PARTS.md, "Yaw").
+    sigma_yaw_rad: float = 0.0
     # Give up when the best pose found has an estimated success probability below this.
     uninsertable_probability_threshold: float = 0.035
     # Samples whose feasible-region centres are scored to start CMA-ES (the nominal pose
@@ -73,6 +76,10 @@ class PimConfig:
     prior_pseudo_tasks: float = 10.0
     sigma_floor_m: float = 0.00002
     sigma_ceiling_m: float = 0.001
+    # The board error's prior: 0 for the Gaussian N(0, Σ²); > 2 for a bivariate Student t of
+    # that many degrees of freedom with scale Σ (heavy tails, for a camera worse than Σ;
+    # the online update then estimates the scale from the variance, Σ² = var (dof - 2) / dof).
+    board_error_dof: float = 0.0
 
     def __post_init__(self) -> None:
         self.Validate()
@@ -106,6 +113,7 @@ class PimConfig:
             [self.sigma_x_m, self.sigma_y_m],
             "sigma_x_m, sigma_y_m in [0, 0.01] m",
         )
+        Check(0 <= self.sigma_yaw_rad <= 0.1, f"{path}.sigma_yaw_rad", self.sigma_yaw_rad, "in [0, 0.1] rad")
         budget = self.rejection_budget_per_sample
         Check(budget <= 1000, f"{path}.rejection_budget_per_sample", budget, "<= 1000")
         Check(self.cma_sigma0_per_tolerance > 0, f"{path}.cma_sigma0_per_tolerance", self.cma_sigma0_per_tolerance, "> 0")
@@ -118,6 +126,12 @@ class PimConfig:
 
         Check(self.feedback in ("binary", "contact"), f"{path}.feedback", self.feedback, "binary or contact")
         Check(self.prior_update in ("none", "online"), f"{path}.prior_update", self.prior_update, "none or online")
+        Check(
+            self.board_error_dof == 0 or 2 < self.board_error_dof <= 1000,
+            f"{path}.board_error_dof",
+            self.board_error_dof,
+            "0 (Gaussian) or in (2, 1000] (Student t)",
+        )
         Check(self.prior_pseudo_tasks > 0, f"{path}.prior_pseudo_tasks", self.prior_pseudo_tasks, "> 0")
         Check(
             0 < self.sigma_floor_m <= self.sigma_ceiling_m,

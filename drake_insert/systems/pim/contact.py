@@ -16,35 +16,50 @@ task 1/B is a martingale, so B < L happens with probability <= L (Ville's inequa
 whatever delta, Sigma, the defect model or the share of insertable tasks are (for the
 exact B; the sampled one errs low, docs/PIM.md). The search maximizes P(success at x |
 insertable) over the insertable samples, exactly as PimPolicy does over its samples.
+
+With yaw (pim.sigma_yaw_rad > 0) the samples are (e, phi, d) and the poses (x, y, theta),
+as in posterior.py; a failure's likelihood uses the turned pins and holes. The class is
+still InsertableMask(d): at theta = phi the tip errors are R(phi) d_k - e, so a sample
+whose discs about d_k intersect is insertable. One that fits only at some other turn
+counts as non-insertable, which makes P(insertable) conservative.
 """
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_insert.cell.components import BoardSpec, ComponentSpec, DefectModel
+from drake_insert.cell.components import BoardSpec, ComponentSpec, DefectModel, UniformTolerance, rotate_xy
 from drake_insert.cell.contact_observation import (
     AcceptObservation,
     AveragedWrench,
+    ComponentLeverArm_m,
     ContactModelConfig,
     ContactObservation,
     CopLogDensity,
     CopNoiseStd_m,
-    lever_arm_m,
+    FirstContacts,
+    PredictedCop,
+    TipHeights_m,
 )
 from drake_insert.systems.pim.api import Proposal
 from drake_insert.systems.pim.config import PimConfig
 from drake_insert.systems.pim.posterior import TolerancePosterior
-from drake_insert.systems.pim.search import PimPolicy
+from drake_insert.systems.pim.search import PimPolicy, PoseProposal
 
 
-def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float) -> np.ndarray:
+def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np.ndarray:
     """(N,) whether some pose fits every pin of each sample (N, K, 2) of pin offsets d:
-    the discs of radius delta about the points d_k (straight pins all at 0) intersect. A
-    non-empty intersection of discs contains a disc centre or a pairwise intersection point
-    of two circles, so those candidates are tested against every disc (vectorized)."""
+    the discs of radius delta (or delta_k, (K,)) about the points d_k (straight pins all at
+    0) intersect. A non-empty intersection of discs contains a disc centre or a pairwise
+    intersection point of two circles, so those candidates are tested against every disc
+    (vectorized)."""
+    uniform = UniformTolerance(delta_m)
+    if uniform is None:
+        return _InsertableMaskPerPin(np.asarray(pin_offsets_m, float), np.asarray(delta_m, float))
+    delta_m = uniform
     d = np.asarray(pin_offsets_m, float)
     n, k = d.shape[:2]
     out = np.ones(n, dtype=bool)
@@ -67,19 +82,28 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float) -> np.ndarray:
         many = many[~((nb[many] == 2) & (k > 2))]
     if len(many) == 0:
         return out
-    order = np.argsort(~bent[many], axis=1, kind="stable")
-    sizes = np.minimum(k, nb[many] + 1)  # the bent pins and one straight one (at 0), if any
-    for m in np.unique(sizes):  # one group per number of points, so that none is padded
-        rows = np.flatnonzero(sizes == m)
-        pts = d[many[rows, None], order[rows, :m]]  # (n', m, 2): the bent pins, then a straight one
-        out[many[rows]] = _DiscsIntersect(pts, delta_m)
+    # Samples with the same number of bent pins together: each group tests only its own
+    # bent pins and one straight pin (more straight pins repeat the point 0), in chunks of
+    # bounded memory (a 40-pin part has up to ~15 bent pins, 210 pairs).
+    m_of = np.minimum(k, nb[many] + 1)
+    for m in np.unique(m_of):
+        rows = many[m_of == m]
+        chunks = max(1, math.ceil(len(rows) * 2 * m**3 / INSERTABLE_MASK_CHUNK_POINTS))
+        for chunk in np.array_split(rows, chunks):
+            out[chunk] = _DiscsShareAPoint(d[chunk], bent[chunk], int(m), delta_m)
     return out
 
 
-def _DiscsIntersect(pts: np.ndarray, delta_m: float) -> np.ndarray:
-    """(n,) whether the discs of radius delta about the points (n, m, 2) have a common
-    point. Cheap tests first: the bounding box's centre within delta of every point (yes),
-    two points more than 2 delta apart (no); the rest by the candidates of InsertableMask."""
+INSERTABLE_MASK_CHUNK_POINTS = 4_000_000  # candidate-pin distances per vectorized chunk
+
+
+def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -> np.ndarray:
+    """(n,) InsertableMask's general case for samples (n, K, 2) with at most m - 1 bent pins
+    each: the bent pins, then straight ones (0), m points in all. Cheap tests first: the
+    bounding box's centre within delta of every point (yes), two points more than 2 delta
+    apart (no); the rest by the candidates (disc centres, pairwise circle crossings)."""
+    order = np.argsort(~bent, axis=1, kind="stable")
+    pts = np.take_along_axis(d, order[:, :m, None], axis=1)  # (n, m, 2)
     tol = delta_m * delta_m * (1.0 + 1e-9) + 1e-24
     centre = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
     yes = np.all(np.sum((pts - centre[:, None, :]) ** 2, axis=-1) <= tol, axis=1)
@@ -92,7 +116,7 @@ def _DiscsIntersect(pts: np.ndarray, delta_m: float) -> np.ndarray:
     pts, m = pts[hard], pts.shape[1]
     centre_ok = np.all(pair2[hard] <= tol, axis=2).any(axis=1)
     i, j = np.triu_indices(m, 1)
-    a, b = pts[:, i], pts[:, j]  # (n', P, 2)
+    a, b = pts[:, i], pts[:, j]  # (n, P, 2)
     mid = 0.5 * (a + b)
     ab = b - a
     dist2 = np.sum(ab * ab, axis=-1)
@@ -100,11 +124,62 @@ def _DiscsIntersect(pts: np.ndarray, delta_m: float) -> np.ndarray:
     valid = (h2 >= 0) & (dist2 > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
         perp = np.stack([-ab[..., 1], ab[..., 0]], axis=-1) * (np.sqrt(np.maximum(h2, 0.0)) / np.sqrt(dist2))[..., None]
-    cands = np.concatenate([mid + perp, mid - perp], axis=1)  # (n', 2P, 2)
+    cands = np.concatenate([mid + perp, mid - perp], axis=1)  # (n, 2P, 2)
     cvalid = np.concatenate([valid, valid], axis=1)
     inside = np.all(np.sum((cands[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1) <= tol, axis=2) & cvalid
     out[hard] = centre_ok | inside.any(axis=1)
     return out
+
+
+def _InsertableMaskPerPin(d: np.ndarray, delta_m: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """InsertableMask with per-pin tolerances delta_k (K,) (components.discs_intersect,
+    vectorized): the discs are the bent pins' with their own delta_k and one at 0 with the
+    smallest delta_k of the straight pins (the others contain it); candidates are their
+    centres and the pairwise crossings of their circles. Samples are taken in groups of
+    the same number of bent pins, so the arrays are as small as each group allows."""
+    n = len(d)
+    out = np.ones(n, dtype=bool)
+    bent = np.any(d != 0.0, axis=-1)
+    num_bent = bent.sum(axis=1)
+    for nb in np.unique(num_bent):
+        index = np.flatnonzero(num_bent == nb)
+        if nb == 0:
+            continue  # every pin straight: x = 0 fits
+        for start in range(0, len(index), chunk):
+            rows = index[start : start + chunk]
+            out[rows] = _PerPinDiscsShareAPoint(d[rows], bent[rows], delta_m, int(nb))
+    return out
+
+
+def _PerPinDiscsShareAPoint(d: np.ndarray, bent: np.ndarray, delta_m: np.ndarray, nb: int) -> np.ndarray:
+    """(n,) for samples with nb bent pins each: whether the bent pins' discs and the disc at
+    0 of the tightest straight pin have a common point."""
+    n = len(d)
+    order = np.argsort(~bent, axis=1, kind="stable")[:, :nb]  # the bent pins
+    rows = np.arange(n)[:, None]
+    straight_min = np.min(np.where(bent, np.inf, delta_m), axis=1)  # inf: no straight pin
+    pts = np.concatenate([d[rows, order], np.zeros((n, 1, 2))], axis=1)  # (n, nb + 1, 2)
+    r = np.concatenate([np.broadcast_to(delta_m, bent.shape)[rows, order], straight_min[:, None]], axis=1)
+    i, j = np.triu_indices(nb + 1, 1)
+    a, b, ra, rb = pts[:, i], pts[:, j], r[:, i], r[:, j]
+    ab = b - a
+    dist2 = np.sum(ab * ab, axis=-1)
+    dist = np.sqrt(dist2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        along = (ra * ra - rb * rb + dist2) / (2.0 * dist)
+        h2 = ra * ra - along * along
+        valid = np.isfinite(ra) & np.isfinite(rb) & (dist > 0) & (h2 >= 0)
+        unit = ab / np.where(dist > 0, dist, 1.0)[..., None]
+        h = np.sqrt(np.where(valid, h2, 0.0))
+        base = a + unit * np.where(valid, along, 0.0)[..., None]
+    normal = np.stack([-unit[..., 1], unit[..., 0]], axis=-1) * h[..., None]
+    cands = np.concatenate([pts, base + normal, base - normal], axis=1)  # (n, nb + 1 + 2P, 2)
+    cvalid = np.concatenate([np.isfinite(r), valid, valid], axis=1)
+    tol = r * r * (1.0 + 1e-9) + 1e-24  # inf for a missing straight disc: always inside
+    gap2 = np.sum((cands[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1)
+    inside = np.all(gap2 <= tol[:, None, :], axis=2) & cvalid
+    shared: np.ndarray = inside.any(axis=1)
+    return shared
 
 
 def _TriangleEnclosingRadius(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -117,6 +192,28 @@ def _TriangleEnclosingRadius(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.
         circum = np.sqrt(a2 * b2 * c2) / (2.0 * np.abs(cross))
     radius: np.ndarray = np.where(not_acute | (cross == 0), 0.5 * np.sqrt(longest2), circum)
     return radius
+
+
+@functools.lru_cache(maxsize=8)
+def ClassPrior(
+    num_pins: int,
+    p_bend: float,
+    rho_max_m: float,
+    delta_m: float | tuple[float, ...],
+    bendable: tuple[bool, ...] | None,
+    prior_draws: int,
+) -> tuple[float, np.ndarray]:
+    """(pi_N, the non-insertable draws (M, K, 2), read-only) from prior_draws defect draws of
+    a fixed stream, with delta or per-pin delta_k and pegs (bendable False) never bent:
+    deterministic, so it is memoized (the same part in a learning loop or an episode series
+    costs it once per process; a 40-pin part takes seconds)."""
+    d = DefectModel(p_bend, rho_max_m).sample_pin_offsets_m(num_pins, np.random.default_rng(12345), size=prior_draws)
+    if bendable is not None:
+        d = d * np.asarray(bendable, float)[:, None]
+    ins = InsertableMask(d, np.asarray(delta_m, float) if isinstance(delta_m, tuple) else delta_m)
+    bank = d[~ins]
+    bank.flags.writeable = False
+    return 1.0 - float(np.mean(ins)), bank
 
 
 @dataclass
@@ -140,6 +237,7 @@ class ContactPosterior(TolerancePosterior):
     contact: ContactModelConfig = field(default_factory=ContactModelConfig)
     nominal_pin_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     lever_arm: float = 0.107
+    tip_height_m: np.ndarray | None = None  # (K,) L_max - L_k: which touching tips bear the load
     uninsertable_fraction: float = 0.2  # f: the tilted prior's non-insertable mass
     min_move_sweeps: int = 4  # sweeps after each failure before the kernel may stop early
     # Non-insertable pin offsets (M, K, 2) from the prior draws that estimated pi_N; each
@@ -178,14 +276,21 @@ class ContactPosterior(TolerancePosterior):
             move_step_m=base.move_step_m,
             contact=contact,
             nominal_pin_xy_m=component.nominal_pin_xy_m(),
-            lever_arm=lever_arm_m(component.pin_length_m, component.body_size_m[2]),
+            lever_arm=ComponentLeverArm_m(component),
+            tip_height_m=TipHeights_m(component),
         )
-        # The class prior, once per policy from a fixed stream (deterministic).
-        d = defects.sample_pin_offsets_m(component.num_pins, np.random.default_rng(12345), size=prior_draws)
-        ins = InsertableMask(d, float(np.min(base.model.delta_m)))
-        p_un = 1.0 - float(np.mean(ins))
+        # The class prior, once per part from a fixed stream (deterministic, memoized).
+        delta = np.atleast_1d(np.asarray(base.model.delta_m, float))
+        bendable = None if base.model.bendable is None else tuple(bool(b) for b in base.model.bendable)
+        p_un, post.uninsertable_bank_m = ClassPrior(
+            component.num_pins,
+            defects.p_bend,
+            defects.rho_max_m,
+            float(delta[0]) if len(delta) == 1 or np.all(delta == delta[0]) else tuple(float(x) for x in delta),
+            bendable,
+            prior_draws,
+        )
         post.min_move_sweeps = int(config.contact_min_move_sweeps)
-        post.uninsertable_bank_m = d[~ins]
         post.log_prior_uninsertable = math.log(p_un) if p_un > 0 else -math.inf
         post.log_prior_insertable = math.log1p(-p_un) if p_un < 1 else -math.inf
         post.uninsertable_fraction = float(uninsertable_fraction) if 0.0 < p_un < 1.0 else float(p_un >= 1.0)
@@ -198,10 +303,18 @@ class ContactPosterior(TolerancePosterior):
         return float(np.prod(span))
 
     @property
-    def _delta_m(self) -> float:
-        """The tolerance of the insertability test (contact PIM runs on parts whose pins
-        share one, systems/pim/factory.py)."""
-        return float(np.min(self.model.delta_m))
+    def _delta_m(self) -> float | np.ndarray:
+        """The tolerance of the insertability test: one, or (K,) per pin."""
+        return self.model.delta_m
+
+    def _exchange_groups(self) -> list[np.ndarray]:
+        """The pins that the prior and insertability treat alike (bendable, one delta_k):
+        a sample's pins may be permuted within each group."""
+        k = self.model.num_pins
+        delta = np.broadcast_to(np.asarray(self.model.delta_m, float), (k,))
+        bendable = np.ones(k, bool) if self.model.bendable is None else np.asarray(self.model.bendable, bool)
+        keys = sorted({(bool(b), float(x)) for b, x in zip(bendable, delta)})
+        return [np.flatnonzero((bendable == b) & (delta == x)) for b, x in keys]
 
     def _log_tilt(self, insertable: np.ndarray) -> np.ndarray:
         """log q_c / pi_c per sample: the tilted prior's density over the prior's."""
@@ -214,7 +327,7 @@ class ContactPosterior(TolerancePosterior):
     # --- reset and conditioning -----------------------------------------------------------
 
     def reset(self, rng: np.random.Generator) -> None:
-        self.failed_xy_m = np.zeros((0, 2))
+        self.failed_xy_m = np.zeros((0, self.model.pose_dim))
         self.observations, self.rejected = [], []
         total = round(self.num_samples / max(1e-9, 1.0 - self.uninsertable_fraction))
         n_non = total - self.num_samples if self.uninsertable_fraction < 1 else total
@@ -237,26 +350,32 @@ class ContactPosterior(TolerancePosterior):
             ds.append(d[ok])
             have += len(ok)
         if not es:
-            return np.zeros((0, 2)), np.zeros((0, self.model.num_pins, 2))
+            return np.zeros((0, self.model.pose_dim)), np.zeros((0, self.model.num_pins, 2))
         return np.concatenate(es), np.concatenate(ds)
 
     def _draw_uninsertable(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         bank = self.uninsertable_bank_m
         if len(bank) == 0 or n <= 0:
-            return np.zeros((0, 2)), np.zeros((0, self.model.num_pins, 2))
-        d = bank[rng.integers(len(bank), size=n)]
-        d = d[np.arange(n)[:, None], np.argsort(rng.random(d.shape[:2]), axis=1)]
+            return np.zeros((0, self.model.pose_dim)), np.zeros((0, self.model.num_pins, 2))
+        d = bank[rng.integers(len(bank), size=n)].copy()
+        for group in self._exchange_groups():
+            shuffled = group[np.argsort(rng.random((n, len(group))), axis=1)]
+            d[:, group] = d[np.arange(n)[:, None], shuffled]
         angle = rng.uniform(0.0, 2.0 * np.pi, n)
         c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
         d = np.stack([c * d[..., 0] - s * d[..., 1], s * d[..., 0] + c * d[..., 1]], axis=-1)
-        return rng.standard_normal((n, 2)) * self.model.sigma_xy_m, d
+        e = self.model.sample_board_error(n, rng)
+        if self.model.yaw:  # the board's yaw, drawn last
+            e = np.column_stack([e, rng.standard_normal(n) * self.model.sigma_yaw_rad])
+        return e, d
 
     def condition_contact(
         self, failed_xy_m: np.ndarray, observations: list[ContactObservation | None], rng: np.random.Generator
     ) -> None:
-        """Adds failures (F, 2) with their observations (ContactObservation or None each):
-        per failure, reweights by its likelihood, resamples and moves."""
-        failed_xy_m = np.asarray(failed_xy_m, float).reshape(-1, 2)
+        """Adds failures (F, 2) (or poses (F, 3) with yaw) with their observations
+        (ContactObservation or None each): per failure, reweights by its likelihood,
+        resamples and moves."""
+        failed_xy_m = self.poses(failed_xy_m)
         for xy, obs in zip(failed_xy_m, observations):
             self.failed_xy_m = np.vstack([self.failed_xy_m, xy[None]])
             self.observations.append(obs)
@@ -282,7 +401,7 @@ class ContactPosterior(TolerancePosterior):
 
     def condition(self, failed_xy_m: np.ndarray, rng: np.random.Generator) -> None:
         """Pass/fail failures only (no wrench)."""
-        failed_xy_m = np.asarray(failed_xy_m, float).reshape(-1, 2)
+        failed_xy_m = self.poses(failed_xy_m)
         self.condition_contact(failed_xy_m, [None] * len(failed_xy_m), rng)
 
     def _move(self, rng: np.random.Generator, sweeps: int | None = None, distinct: np.ndarray | None = None) -> None:
@@ -315,10 +434,16 @@ class ContactPosterior(TolerancePosterior):
         rows = np.arange(n)
         defects = self.model.defects
         rho_max = defects.rho_max_m
+        bendable_pins = np.arange(k) if self.model.bendable is None else np.flatnonzero(self.model.bendable)
+        if len(bendable_pins) == 0:
+            bendable_pins = np.arange(k)  # nothing bends: the pin moves redraw zeros
         can_guide = guide is not None and 0.0 < defects.p_bend < 1.0
         delta = self._delta_m
-        e_scales = np.array([self.move_step_m, 0.25 * delta * self._e_axes, 0.0625 * delta * self._e_axes])  # (3, 2)
-        d_scales = np.array([0.25 * delta, 0.0625 * delta])
+        delta_s = float(np.min(np.atleast_1d(delta)))  # the step scale: the tightest tolerance
+        e_step = np.broadcast_to(np.asarray(self.move_step_m, float), (e.shape[1],))
+        fine = [np.concatenate([f * delta_s * self._e_axes, f * e_step[2:]]) for f in (0.25, 0.0625)]
+        e_scales = np.array([e_step, *fine])  # (3, dims of e)
+        d_scales = np.array([0.25 * delta_s, 0.0625 * delta_s])
         num_kinds = 6 if can_guide else 5
         for sweep in range(self.num_move_sweeps if sweeps is None else sweeps):
             if distinct is not None and sweep >= self.min_move_sweeps and np.mean(distinct) >= 0.9:
@@ -327,11 +452,11 @@ class ContactPosterior(TolerancePosterior):
             e_new, d_new = e.copy(), d.copy()
             log_q = np.zeros(n)
             bent_old = np.any(d != 0.0, axis=-1)  # (n, k)
-            # 0: walk on e.
+            # 0: walk on e (with yaw, e is (n, 3): the turn walks at its own scales).
             walk = np.flatnonzero(kind == 0)
-            e_new[walk] += rng.standard_normal((len(walk), 2)) * e_scales[rng.integers(3, size=len(walk))]
+            e_new[walk] += rng.standard_normal((len(walk), e.shape[1])) * e_scales[rng.integers(3, size=len(walk))]
             # 1, 2: redraws from the prior.
-            which = np.asarray(rng.integers(k, size=n))
+            which = bendable_pins[rng.integers(len(bendable_pins), size=n)]
             redraw = np.flatnonzero(kind == 1)
             d_new[redraw, which[redraw]] = defects.sample_pin_offsets_m(1, rng, size=len(redraw))[:, 0]
             rebend = np.flatnonzero((kind == 2) & bent_old[rows, which])
@@ -354,9 +479,9 @@ class ContactPosterior(TolerancePosterior):
             # 4: e and the bent pins shifted by one step.
             shift = np.flatnonzero(kind == 4)
             if len(shift):
-                step = rng.standard_normal((len(shift), 2)) * e_scales[1 + rng.integers(2, size=len(shift))]
-                e_new[shift] += step
-                d_new[shift] += step[:, None, :] * bent_old[shift][..., None]
+                step_xy = rng.standard_normal((len(shift), 2)) * e_scales[1 + rng.integers(2, size=len(shift)), :2]
+                e_new[shift, :2] += step_xy
+                d_new[shift] += step_xy[:, None, :] * bent_old[shift][..., None]
                 rho_old = np.where(bent_old[shift], np.linalg.norm(d[shift], axis=-1), 1.0)
                 rho_new = np.where(bent_old[shift], np.linalg.norm(d_new[shift], axis=-1), 1.0)
                 with np.errstate(divide="ignore"):
@@ -381,7 +506,9 @@ class ContactPosterior(TolerancePosterior):
                 straight_new[rows, which] & (straight_new.sum(axis=1) >= 2),
                 straight_old[rows, which] & (straight_old.sum(axis=1) >= 2),
             )
-            safe = ((safe & ((kind == 1) | (kind == 2))) | (kind == 0)) & np.isfinite(log_q)
+            # (Per-pin tolerances or pegs: a straight pin is not like every other; only the
+            # walk on e is known to keep the class.)
+            safe = ((safe & ((kind == 1) | (kind == 2)) & self.model.exchangeable) | (kind == 0)) & np.isfinite(log_q)
             lik_new = self._history_log_lik(e_new, d_new)
             log_u = np.log(rng.random(n))
             with np.errstate(invalid="ignore"):
@@ -437,35 +564,27 @@ class ContactPosterior(TolerancePosterior):
         failures at once on (F, N, K) arrays."""
         if len(failed_xy_m) == 0:
             return np.zeros(len(e))
-        c = d - e[:, None, :]  # (N, K, 2)
-        dx = failed_xy_m[:, None, None, :] + c  # (F, N, K, 2)
+        if self.model.yaw:  # tip k at (x, y) + R(theta)(p_k + d_k) against its hole e + R(phi) p_k
+            p = self.nominal_pin_xy_m
+            holes = e[:, None, :2] + rotate_xy(p[None], e[:, 2:3])  # (N, K, 2)
+            turned = rotate_xy((p + d)[None], failed_xy_m[:, 2, None, None])  # (F, N, K, 2)
+            dx = failed_xy_m[:, None, None, :2] + turned - holes[None]
+        else:
+            c = d - e[:, None, :]  # (N, K, 2)
+            dx = failed_xy_m[:, None, None, :] + c  # (F, N, K, 2)
         touching = dx[..., 0] * dx[..., 0] + dx[..., 1] * dx[..., 1] > self.model.delta_m * self.model.delta_m
         out = np.where(touching.any(axis=2).all(axis=0), 0.0, -np.inf)
         seen = [i for i, obs in enumerate(observations) if obs is not None]
         seen_obs = [obs for obs in observations if obs is not None]
         if seen:
-            mean, spread = self._predicted_cops(d, touching[seen])  # (F', N, 2), (F', N)
+            pin_xy_S = self.nominal_pin_xy_m + d  # (N, K, 2)
+            loaded = FirstContacts(touching[seen], self.tip_height_m)
+            mean, spread = PredictedCop(pin_xy_S[None], loaded, self.contact)  # (F', N, 2), (F', N)
             cop = np.array([obs.cop_xy_m for obs in seen_obs])[:, None, :]
             base_var = np.array([self._base_var(obs) for obs in seen_obs])[:, None]
             ll = CopLogDensity(cop, base_var, mean, spread, self.contact, self.footprint_area_m2)
             out = out + ll.sum(axis=0)
         return out
-
-    def _predicted_cops(self, d: np.ndarray, touching: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """PredictedCop with the model's load weights for samples d (N, K, 2) and touching
-        sets (F, N, K): the same model, with the per-sample factors exp(g . p_k), w p_k and
-        w |p_k|² formed once for all F failures and contracted with the touching sets."""
-        pin_xy_S = self.nominal_pin_xy_m + d  # (N, K, 2)
-        s = pin_xy_S @ np.asarray(self.contact.load_gradient_per_m, float)  # (N, K)
-        a = np.exp(s - s.max(axis=1, keepdims=True))
-        t = touching.astype(float)
-        s0 = np.einsum("fnk,nk->fn", t, a)
-        s1 = np.einsum("fnk,nkx->fnx", t, a[..., None] * pin_xy_S)
-        s2 = np.einsum("fnk,nk->fn", t, a * np.sum(pin_xy_S * pin_xy_S, axis=-1))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean = s1 / s0[..., None]
-            spread2 = s2 / s0 - np.sum(mean * mean, axis=-1)
-        return mean, np.sqrt(np.maximum(spread2, 0.0))
 
     def _base_var(self, obs: ContactObservation) -> float:
         noise = CopNoiseStd_m(self.contact, obs.normal_force_N, obs.samples, self.lever_arm)
@@ -486,6 +605,11 @@ class ContactPosterior(TolerancePosterior):
         scale = 0.5 * float(np.min(gaps[gaps > 0], initial=2e-3))
         d2 = np.sum((np.array(cops)[:, None, :] - P[None]) ** 2, axis=-1)  # (F', K)
         w = np.exp(-0.5 * (d2 - d2.min(axis=1, keepdims=True)) / scale**2)
+        if self.model.bendable is not None:  # a peg is never bent: the guide bends pins only
+            w = w * self.model.bendable
+            w = w[np.any(w > 0, axis=1)]
+            if len(w) == 0:
+                return None
         w /= w.sum(axis=1, keepdims=True)
         guide: np.ndarray = w.mean(axis=0)
         return guide
@@ -621,8 +745,9 @@ class ContactPimPolicy(PimPolicy):
         p_ins = post.insertable_probability
         if self._gives_up():
             return Proposal(np.zeros(2), 0.0, True, 0.0 if math.isnan(p_ins) else p_ins)
-        xy_m, p = self._maximize()
-        ok = post.model.feasible(np.array([xy_m, np.zeros(2)]), post.tip_offsets_m)
+        pose, p = self._maximize()
+        nominal = np.zeros(len(pose))
+        ok = self.posterior.model.feasible(np.array([pose, nominal]), self.posterior.tip_offsets_m)
         if self._nominal_is_as_good(ok[0], ok[1]):
-            xy_m, p = np.zeros(2), float(np.mean(ok[1]))
-        return Proposal(xy_m, p * p_ins, False, p_ins)
+            pose, p = nominal, float(np.mean(ok[1]))
+        return PoseProposal(pose, p * p_ins, False, p_ins)

@@ -39,7 +39,9 @@ def Trajectories(
     attempt that inserted (0: none)."""
     delta = tolerance_m(scenario.component, scenario.board)
     if feedback == "contact":
-        config = dataclasses.replace(scenario.pim, feedback="contact", give_up_insertable_probability=0.0)
+        config = dataclasses.replace(
+            scenario.pim, feedback="contact", give_up_insertable_probability=0.0, give_up_bayes_factor=0.0
+        )
         pim = ContactPimPolicy(config, scenario.component, scenario.board, scenario.defects)
         model = TaskWrenchModel.FromComponent(config.contact, scenario.component, delta)
     else:

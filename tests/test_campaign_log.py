@@ -215,8 +215,11 @@ def test_the_summary_of_a_partial_run_counts_its_rows():
 @pytest.mark.slow
 def test_ctrl_c_with_the_ray_executor_prints_one_line_exits_130_and_keeps_the_finished_episodes(tmp_path):
     """A terminal's Ctrl-C (SIGINT to the whole process group) during a Ray campaign."""
-    pytest.importorskip("ray")
+    import importlib.util
     import subprocess
+
+    if importlib.util.find_spec("ray") is None:  # not importorskip: importing ray here would
+        pytest.skip("ray is not installed")  # bind the later in-process local clusters off loopback
     import sys
     from pathlib import Path
 

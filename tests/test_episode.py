@@ -97,7 +97,10 @@ def test_pim_inserts_a_bent_pin_under_a_large_perception_error():
     assert 2 <= r["attempts"] <= 6 and r["collisions"] == r["attempts"] - 1
     assert r["collisions_undetected"] == 0
     assert r["max_contact_force_N"] < 20.0 and r["longest_above_5N_s"] < 0.05
-    assert r["final_xy_error_m"] <= 0.0002  # every pin tip within δ of its true hole
+    # Every pin tip within δ of its true hole, up to the hydroelastic contact's compliance: a
+    # pin pressed against its hole's wall sinks a few µm into it (0.7 µm here with the
+    # calibrated contact model's search, which inserts against the wall).
+    assert r["final_xy_error_m"] <= 0.0002 + 5e-6
     _assert_fig3(result)
 
 

@@ -204,10 +204,17 @@ class RayExecutor(_StartedInWith):
         fn_ref = ray.put(fn)
         refs = {self._remote.remote(fn_ref, *args): index for index, args in enumerate(args_list)}
         pending = list(refs)
+        cancel = True
         try:
             while pending:
                 done, pending = ray.wait(pending, num_returns=1)
                 yield refs[done[0]], ray.get(done[0])
+        except BaseException:  # Ctrl-C, or the caller stopped early (GeneratorExit)
+            # A local cluster's workers end with it (close() shuts it down), and cancelling
+            # tasks while they complete races Ray's task manager into a fatal check
+            # (ray-project/ray#54798, seen on Ctrl-C): only a joined cluster's are cancelled.
+            cancel = self._address is not None
+            raise
         finally:
-            for ref in pending:
+            for ref in pending if cancel else ():
                 ray.cancel(ref)

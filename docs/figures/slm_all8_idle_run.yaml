@@ -1,0 +1,49 @@
+objective: drake_insert.learning.objectives.EpisodeObjective
+scenario: scenarios/paper_cell_point.yaml
+overrides: []
+episodes: 8
+task_seed: 2024
+feasible: false
+occt_latency_model: recorded
+scenario_sha256: 38d309ccf053bc11cecd5f1274d41d747a0227859eb6c4ea277a19cf114df37f
+executor: ProcessExecutor
+metric_names:
+- t_insert_s
+- collisions
+- peak_force_N
+- sensor_force_N
+- infeasible
+- failed
+- attempts
+- sim_time_s
+parameters:
+- occt.v_Q
+- occt.v_S
+- occt.horizon_s
+- occt.rate_hz
+- sia.alignment_offset_m
+- pim.num_samples
+- pim.num_generations
+- pim.population_size
+- pim.num_elite
+- pim.sigma_x_m
+- pim.sigma_y_m
+popsize: 8
+group: all
+seed: 0
+fine_tune: true
+range_fraction: 0.2
+initial_sigma: 0.25
+failure_reward: -200.0
+initial_params:
+  occt.v_Q: 7.817880130490242
+  occt.v_S: 100.00033268339254
+  occt.horizon_s: 0.7577161127270745
+  occt.rate_hz: 11.626898286523645
+  sia.alignment_offset_m: 0.016515700851925236
+  pim.num_samples: 997
+  pim.num_generations: 16
+  pim.population_size: 6
+  pim.num_elite: 6
+  pim.sigma_x_m: 0.0001
+  pim.sigma_y_m: 0.0001

@@ -169,8 +169,14 @@ class BoardSpec:
     # True pose of B in world: position of the hole-grid centre on the top surface, and yaw.
     position_m: list[float] = field(default_factory=lambda: [0.65, 0.20, 0.10])
     yaw_rad: float = 0.0
-    # Polygon facets per hole (the rigid hole wall is built from tangent boxes).
+    # Polygon facets per hole (the rigid hole wall's regular polygon, inscribed circle at
+    # the drill radius).
     hole_facets: int = 16
+    # The board's proximity geometry in hydroelastic contact: "mesh" (one rigid surface
+    # mesh with the polygonal holes, cell/models.board_surface_mesh) or "boxes" (the
+    # tangent boxes of board_boxes, what point contact always uses: Drake takes a mesh's
+    # convex hull for point contact). The same solid either way.
+    hydroelastic_geometry: str = "mesh"
 
     # One drill per pin (the component's pins, then its pegs); empty: hole_diameter_m
     # for every pin.
@@ -203,6 +209,12 @@ class BoardSpec:
         sizes_ok = len(self.size_m) == 2 and all(0 < v <= 1.0 for v in self.size_m)
         Check(sizes_ok, f"{path}.size_m", self.size_m, "2 sizes in (0, 1] m")
         Check(8 <= self.hole_facets <= 128, f"{path}.hole_facets", self.hole_facets, "an integer in [8, 128]")
+        Check(
+            self.hydroelastic_geometry in ("mesh", "boxes"),
+            f"{path}.hydroelastic_geometry",
+            self.hydroelastic_geometry,
+            "'mesh' or 'boxes'",
+        )
         Check(all(d > 0 for d in self.hole_diameters_m), f"{path}.hole_diameters_m", self.hole_diameters_m, "drills > 0")
 
     def X_WB(self) -> Any:

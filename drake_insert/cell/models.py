@@ -302,6 +302,105 @@ def board_boxes(component: ComponentSpec, board: BoardSpec) -> list[tuple[np.nda
     return boxes
 
 
+def board_surface_mesh(component: ComponentSpec, board: BoardSpec) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices (V, 3) in B, triangles (T, 3) of vertex indices, counter-clockwise seen
+    from outside) of the board's closed surface: the solid of board_boxes as one mesh.
+
+    Each hole is the same regular polygon of `hole_facets` edges (inscribed circle at the
+    drill radius, edge normals at the boxes' yaws) in its square cell; a cell's top and
+    bottom are the fewest triangles between the polygon and the square's corners (each
+    triangle a pin's tip lies on is its own set of contact polygons), the rest of the
+    outline is the free rectangles of the boxes. One geometry in place of hundreds of
+    boxes: SceneGraph's registration cost grows with the count, and each box a pin
+    overlaps is its own contact surface (with the overlapped boxes' inner faces).
+    None when a hole is too wide for its cell to be fanned from the cell's corners (the
+    polygon's vertices must see their corner; a locating peg's drill close to its
+    neighbour's): AddBoard then uses the boxes."""
+    h = board.thickness_m
+    holes = component.nominal_pin_xy_m()
+    radii = board.hole_radii_m(component.num_pins)
+    halves = hole_cell_half_sizes_m(component, board)
+    n = board.hole_facets
+    points: list[np.ndarray] = []  # (k, 2) blocks; each point is a top and a bottom vertex
+    faces: list[tuple[int, int, int]] = []  # in point indices, with the side below
+    sides: list[int] = []  # 0 top, 1 bottom, 2 wall (outward from `towards`)
+    towards: list[np.ndarray] = []
+    count = 0
+
+    def add(xy: np.ndarray) -> np.ndarray:
+        nonlocal count
+        points.append(xy)
+        count += len(xy)
+        return np.arange(count - len(xy), count)
+
+    def flat(a: int, b: int, c: int) -> None:
+        faces.extend(((a, b, c), (a, b, c)))
+        sides.extend((0, 1))
+        towards.extend((np.zeros(2), np.zeros(2)))
+
+    def wall(a: int, b: int, outward_xy: np.ndarray) -> None:
+        faces.extend(((a, b, -1 - a), (b, -1 - b, -1 - a)))  # negative: the bottom vertex
+        sides.extend((2, 2))
+        towards.extend((outward_xy, outward_xy))
+
+    polygon_angles = 2.0 * np.pi * np.arange(n) / n + np.pi / n  # between the boxes' inner faces
+    corner_angles = np.pi / 4 + 0.5 * np.pi * np.arange(4)
+    corner_dirs = np.sqrt(2.0) * np.stack([np.cos(corner_angles), np.sin(corner_angles)], axis=1)
+    for (cx, cy), r_hole, half in zip(holes, radii, halves):
+        centre = np.array([cx, cy])
+        ring = r_hole / np.cos(np.pi / n) * np.stack([np.cos(polygon_angles), np.sin(polygon_angles)], axis=1)
+        corners = half * corner_dirs
+        m = len(ring)
+        inner, outer = add(centre + ring), add(centre + corners)
+        # Zip the hole's polygon to the square's corners: each polygon vertex to its nearest
+        # corner by angle, the edge between two corners to the vertex between them.
+        i, j = 0, 0
+        while i < m or j < 4:
+            next_inner = polygon_angles[i + 1] if i + 1 < m else polygon_angles[0] + 2 * np.pi
+            if j >= 4 or (i < m and next_inner < corner_angles[j] + 0.25 * np.pi):
+                a_, b_, c_ = ring[(i + 1) % m], ring[i % m], corners[j % 4]
+                triangle = (inner[(i + 1) % m], inner[i % m], outer[j % 4])
+                i += 1
+            else:
+                a_, b_, c_ = ring[i % m], corners[j % 4], corners[(j + 1) % 4]
+                triangle = (inner[i % m], outer[j % 4], outer[(j + 1) % 4])
+                j += 1
+            u, v = b_ - a_, c_ - a_
+            if u[0] * v[1] - u[1] * v[0] <= 0.0:  # counter-clockwise when it is outside the hole
+                return None  # the hole too wide for its cell to be fanned from the corners
+            flat(*triangle)
+        for k in range(m):  # the hole's wall faces its axis
+            wall(inner[k], inner[(k + 1) % m], -0.5 * (ring[k] + ring[(k + 1) % m]))
+    for (x0, x1), (y0, y1) in _FreeRectangles(holes, halves, 0.5 * np.asarray(board.size_m, float)):
+        c = add(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]))
+        flat(c[0], c[1], c[2])
+        flat(c[0], c[2], c[3])
+    sx, sy = (0.5 * float(v) for v in board.size_m)
+    outline_xy = np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]])
+    outline = add(outline_xy)
+    for k in range(4):
+        wall(outline[k], outline[(k + 1) % 4], 0.5 * (outline_xy[k] + outline_xy[(k + 1) % 4]))
+    xy = np.concatenate(points)
+    m = len(xy)
+    vertices = np.concatenate([np.column_stack([xy, np.zeros(m)]), np.column_stack([xy, np.full(m, -h)])])
+    tri = np.array(faces)
+    side = np.array(sides)
+    tri = np.where(tri < 0, m + (-1 - tri), tri)  # wall corners below: bottom vertices
+    tri[side == 1] += m  # bottom faces use the bottom vertices
+    outward = np.column_stack([np.array(towards), np.where(side == 0, 1.0, np.where(side == 1, -1.0, 0.0))])
+    normals = np.cross(vertices[tri[:, 1]] - vertices[tri[:, 0]], vertices[tri[:, 2]] - vertices[tri[:, 0]])
+    flip = np.einsum("ij,ij->i", normals, outward) < 0
+    tri[flip] = tri[flip][:, [0, 2, 1]]
+    return vertices, tri
+
+
+def _ObjText(vertices: np.ndarray, triangles: np.ndarray) -> str:
+    """Wavefront OBJ text of a triangle mesh (1-based face indices)."""
+    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in triangles]
+    return "\n".join(lines) + "\n"
+
+
 Span = tuple[float, float]
 
 
@@ -367,14 +466,18 @@ def AddBoard(
     hydroelastic: bool,
     visuals: bool = True,
 ) -> list[Any]:
-    """Registers the board's boxes as rigid geometry anchored to the world at X_WB (anchored
-    geometry is never re-posed, which keeps a step cheap with ~150 boxes); returns their ids.
-    visuals=False leaves out their illustration geometry (nothing draws it without Meshcat,
-    and a 40-pin board has ~650 boxes)."""
+    """Registers the board as rigid geometry anchored to the world at X_WB (anchored
+    geometry is never re-posed, which keeps a step cheap); returns its geometry ids. In
+    hydroelastic contact with board.hydroelastic_geometry "mesh" it is one rigid
+    hydroelastic surface mesh (board_surface_mesh), else the boxes of board_boxes.
+    visuals=False leaves out the illustration geometry (nothing draws it without Meshcat)."""
+    from pydrake.common import MemoryFile
     from pydrake.geometry import (
         AddContactMaterial,
         AddRigidHydroelasticProperties,
         Box,
+        InMemoryMesh,
+        Mesh,
         ProximityProperties,
     )
     from pydrake.math import RigidTransform, RollPitchYaw
@@ -391,13 +494,22 @@ def AddBoard(
     if hydroelastic:
         AddRigidHydroelasticProperties(properties)
     world = plant.world_body()
+    colour = np.array([0.1, 0.45, 0.2, 1.0])
+    mesh = board_surface_mesh(component, board) if hydroelastic and board.hydroelastic_geometry == "mesh" else None
+    if mesh is not None:
+        obj = _ObjText(*mesh)
+        shape = Mesh(InMemoryMesh(mesh_file=MemoryFile(obj, ".obj", "board.obj")))
+        board_id = plant.RegisterCollisionGeometry(world, X_WB, shape, "board", properties)
+        if visuals:
+            plant.RegisterVisualGeometry(world, X_WB, shape, "board_visual", colour)
+        return [board_id]
     ids = []
     for k, (centre, size, yaw) in enumerate(board_boxes(component, board)):
         X_WG = X_WB.multiply(RigidTransform(RollPitchYaw(0.0, 0.0, yaw), centre))
-        shape = Box(*size)
-        ids.append(plant.RegisterCollisionGeometry(world, X_WG, shape, f"board{k}", properties))
+        box = Box(*size)
+        ids.append(plant.RegisterCollisionGeometry(world, X_WG, box, f"board{k}", properties))
         if visuals:
-            plant.RegisterVisualGeometry(world, X_WG, shape, f"board_visual{k}", np.array([0.1, 0.45, 0.2, 1.0]))
+            plant.RegisterVisualGeometry(world, X_WG, box, f"board_visual{k}", colour)
     return ids
 
 

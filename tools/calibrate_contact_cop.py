@@ -4,7 +4,7 @@ of pressure of the wrench SIA reports with each failure (cell/contact_observatio
 the model's prediction (equal forces on the tips that land on the board).
 
     .venv/bin/python tools/calibrate_contact_cop.py [--scenario scenarios/paper_cell_point.yaml]
-        [--episodes 25] [--attempts 5] [--seed 0] [--json docs/figures/contact_cop_calibration.json]
+        [--episodes 25] [--attempts 5] [--seed 0] [--set FIELD=VALUE] [--json docs/figures/contact_cop_calibration.json]
 
 Prints the CoP error's distribution (per axis and radial, mm) overall and by the number of
 touching pins, the averaged window's length and normal force, and writes every collision.
@@ -62,12 +62,13 @@ def main() -> None:
     parser.add_argument("--attempts", type=int, default=5, help="colliding offsets per episode")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--offset-std-mm", type=float, default=0.3, help="std of the tried offsets about x*")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="a scenario override")
     parser.add_argument("--json", metavar="OUT.json")
     args = parser.parse_args()
     if args.episodes < 1 or args.attempts < 1:
         print("error: --episodes and --attempts: expected integers >= 1", file=sys.stderr)
         sys.exit(2)
-    scenario = LoadScenario(args.scenario, [f"sia.max_failures={args.attempts}"])
+    scenario = LoadScenario(args.scenario, [f"sia.max_failures={args.attempts}", *args.set])
     c = scenario.component
     delta = tolerance_m(c, scenario.board)
     L = lever_arm_m(c.pin_length_m, c.body_size_m[2])
@@ -114,7 +115,7 @@ def main() -> None:
     summary = Summarize(rows)
     print(json.dumps(summary, indent=1))
     if args.json:
-        out = {"scenario": args.scenario, "seed": args.seed, "summary": summary, "collisions": rows}
+        out = {"scenario": args.scenario, "set": args.set, "seed": args.seed, "summary": summary, "collisions": rows}
         WriteAtomically(args.json, (json.dumps(out, indent=1) + "\n").encode())
 
 

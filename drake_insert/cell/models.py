@@ -313,9 +313,9 @@ def board_surface_mesh(component: ComponentSpec, board: BoardSpec) -> tuple[np.n
     outline is the free rectangles of the boxes. One geometry in place of hundreds of
     boxes: SceneGraph's registration cost grows with the count, and each box a pin
     overlaps is its own contact surface (with the overlapped boxes' inner faces).
-    None when a hole is too wide for its cell to be fanned from the cell's corners (the
-    polygon's vertices must see their corner; a locating peg's drill close to its
-    neighbour's): AddBoard then uses the boxes."""
+    None when a hole is too wide for its cell to be fanned from the cell's corners (every
+    polygon vertex must see its corner, which holds while the drill stays inside its cell):
+    AddBoard then uses the boxes."""
     h = board.thickness_m
     holes = component.nominal_pin_xy_m()
     radii = board.hole_radii_m(component.num_pins)

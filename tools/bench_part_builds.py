@@ -13,14 +13,14 @@ import json
 import statistics
 import time
 
-from drake_insert.cell.models import board_boxes
+from drake_insert.cell.models import board_boxes, board_surface_mesh
 from drake_insert.cell.parts import PartFootprint, PartNames
 from drake_insert.episode.run import BuildInsertionDiagram
 from drake_insert.scenario import DEFAULT_SCENARIO, LoadScenario
 
 
 def BenchBuilds(scenario_file: str, repeats: int, parts: list[str] | None = None, overrides=()) -> dict:
-    """{part: {median_s, min_s, first_s, num_pins, board_boxes, repeats}}, "paper_socket"
+    """{part: {median_s, min_s, first_s, num_pins, board_geometries, repeats}}, "paper_socket"
     for the scenario's own."""
     out = {}
     for name in parts or ["paper_socket", *PartNames()]:
@@ -37,13 +37,22 @@ def BenchBuilds(scenario_file: str, repeats: int, parts: list[str] | None = None
             "min_s": min(times),
             "first_s": first,
             "num_pins": scenario.component.num_pins,
-            "board_boxes": len(board_boxes(scenario.component, scenario.board)),
+            "board_geometries": _BoardGeometries(scenario),
             "repeats": repeats,
         }
         n = scenario.component.num_pins
         median = statistics.median(times)
         print(f"{name:<16} pins {n:>3}  median {median:.3f} s  min {min(times):.3f} s  first {first:.3f} s", flush=True)
     return out
+
+
+def _BoardGeometries(scenario) -> int:
+    """How many proximity geometries the station registers for the board (AddBoard)."""
+    hydroelastic = scenario.plant.contact_model != "point"
+    if hydroelastic and scenario.board.hydroelastic_geometry == "mesh":
+        if board_surface_mesh(scenario.component, scenario.board) is not None:
+            return 1
+    return len(board_boxes(scenario.component, scenario.board))
 
 
 def main() -> None:

@@ -49,9 +49,9 @@ def BenchBuilds(scenario_file: str, repeats: int, parts: list[str] | None = None
 def _BoardGeometries(scenario) -> int:
     """How many proximity geometries the station registers for the board (AddBoard)."""
     hydroelastic = scenario.plant.contact_model != "point"
-    if hydroelastic and scenario.board.hydroelastic_geometry == "mesh":
-        if board_surface_mesh(scenario.component, scenario.board) is not None:
-            return 1
+    mesh = hydroelastic and scenario.board.hydroelastic_geometry == "mesh"
+    if mesh and board_surface_mesh(scenario.component, scenario.board) is not None:
+        return 1
     return len(board_boxes(scenario.component, scenario.board))
 
 

@@ -95,3 +95,31 @@ def test_a_bad_hydroelastic_geometry_is_a_one_line_error():
 
     with pytest.raises(ScenarioError, match=r"board.hydroelastic_geometry: 'tets': 'mesh' or 'boxes'"):
         LoadScenario(DEFAULT_SCENARIO, ["board.hydroelastic_geometry=tets"])
+
+
+@pytest.mark.slow
+def test_the_paper_socket_presses_the_mesh_board_as_hard_as_the_boxes():
+    """Full physics, hydroelastic: all 8 pins pressed 1 mm below the surface by the position
+    controller (bench_sim.PressCase) rest on the compliant grasp's ~4.4 N on either board,
+    within 0.5 % of each other."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_insert.experiments.bench_sim import PressCase, _nominal_scenario
+    from drake_insert.stations.sim import MakeStation
+
+    forces = []
+    for geometry in ("boxes", "mesh"):
+        base = LoadScenario(DEFAULT_SCENARIO, [f"board.hydroelastic_geometry={geometry}"])
+        scenario = _nominal_scenario(base, "hydroelastic_with_fallback")
+        station, _ = MakeStation(scenario)
+        trajectory, end_s, _ = PressCase(scenario, duration_s=0.5)
+        simulator = Simulator(station)
+        context = simulator.get_mutable_context()
+        station.GetInputPort("joint_trajectory").FixValue(context, trajectory)
+        station.GetInputPort("tare_request").FixValue(context, [0.0])
+        simulator.AdvanceTo(end_s)
+        forces.append(np.asarray(station.GetOutputPort("contact_force_W").Eval(context)))
+    boxes, mesh = forces
+    assert 4.0 < boxes[2] < 5.0
+    assert abs(mesh[2] - boxes[2]) <= 0.005 * boxes[2]
+    assert np.linalg.norm(mesh[:2] - boxes[:2]) <= 0.005 * boxes[2]

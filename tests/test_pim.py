@@ -337,3 +337,34 @@ def test_config_rejects_impossible_values():
         PimConfig(num_samples=0)
     with pytest.raises(ValueError, match="threshold"):
         PimConfig(uninsertable_probability_threshold=1.5)
+
+
+@pytest.mark.parametrize("popsize, num_elite, dim", [(50, 15, 2), (44, 15, 2), (20, 15, 3), (6, 1, 2)])
+def test_fast_cmaes_is_purecma_bit_for_bit(popsize, num_elite, dim):
+    """PIM's CMA-ES (_FastCmaes: batched normals, the zero weights dropped) proposes exactly
+    purecma's populations, on an objective with plateaus (as PIM's), until both stop."""
+    from cma import purecma
+
+    from drake_insert.systems.pim.search import _EliteCmaParameters, _FastCmaes
+
+    centre = np.linspace(-1.5, 1.0, dim)
+
+    def objective(x):
+        return list(-np.round(np.exp(-np.sum((np.asarray(x) - centre) ** 2, axis=1)), 2))
+
+    reference_params = _EliteCmaParameters(popsize, num_elite, dim)
+    reference_params.weights = (purecma.CMAESParameters(dim, 2 * num_elite).weights + [0.0] * popsize)[:popsize]
+    rng_ref, rng_fast = np.random.default_rng(3), np.random.default_rng(3)
+    reference = purecma.CMAES([0.0] * dim, 1.0, popsize=popsize, randn=lambda m, s: m + s * rng_ref.standard_normal())
+    reference.params = reference_params
+    fast = _FastCmaes(_EliteCmaParameters(popsize, num_elite, dim), rng_fast)
+    for _ in range(30):
+        x_ref, x_fast = np.array(reference.ask()), fast.ask()
+        assert np.array_equal(x_ref, x_fast)
+        reference.tell(x_ref.tolist(), objective(x_ref))
+        fast.tell(x_fast, objective(x_fast))
+        assert reference.sigma == fast.sigma and reference.xmean == fast.xmean
+        assert bool(reference.stop()) == bool(fast.stop())
+        if reference.stop():
+            break
+    assert rng_ref.random() == rng_fast.random()  # the same draws consumed

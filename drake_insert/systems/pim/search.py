@@ -33,9 +33,53 @@ class _EliteCmaParameters(purecma.CMAESParameters):
         super().__init__(dimension, 2 * num_elite)
         n = self.dimension
         self.lam = popsize
-        self.weights: list[float] = (self.weights + [0.0] * popsize)[:popsize]
+        # Only the mu = num_elite positive weights are kept: tell() loops over the list, and
+        # the zero weights' rank-mu terms (C += 0 x dx dx^T) and their share of sum(w)
+        # change no bit, so dropping them leaves every result as with popsize weights.
+        self.weights: list[float] = self.weights[: self.mu]
         self.damps = 2 * self.mueff / self.lam + 0.3 + self.cs
         self.lazy_gap_evals = 0.5 * n * self.lam * (self.c1 + self.cmu) ** -1 / n**2
+        self.maxfevals = 100 * popsize + 150 * (n + 3) ** 2 * popsize**0.5  # purecma's default
+
+
+class _FastCmaes(purecma.CMAES):
+    """purecma's CMA-ES with the same arithmetic in fewer Python steps, so that its states
+    and proposals are bit for bit purecma's with randn = rng.standard_normal: the strategy
+    parameters come precomputed (purecma builds and evaluates them again per instance),
+    and ask() draws the population's normals in one call (the same stream, in purecma's
+    order: sample by sample, coordinate by coordinate) and forms m + B (sigma sqrt(D) z)
+    with numpy in purecma's order of operations. tell() and stop() are purecma's."""
+
+    def __init__(self, params: _EliteCmaParameters, rng: np.random.Generator):
+        n = params.dimension
+        self.params = params
+        self.maxfevals = params.maxfevals
+        self.ftarget = None
+        self.rng = rng
+        self.xmean = [0.0] * n
+        self.sigma = 1.0
+        self.pc = n * [0]
+        self.ps = n * [0]
+        self.C = purecma.DecomposingPositiveMatrix(n)
+        self.counteval = 0
+        self.fitvals: list[float] = []
+        self.best = purecma.BestSolution()
+
+    def ask(self) -> np.ndarray:  # type: ignore[override]
+        """(popsize, dimension) candidates, as purecma's list of lists would hold them."""
+        self.C.update_eigensystem(self.counteval, self.params.lazy_gap_evals)
+        n = len(self.xmean)
+        scale = np.array([self.sigma * eigenval**0.5 for eigenval in self.C.eigenvalues], float)
+        z = scale * self.rng.standard_normal((self.params.lam, n))
+        basis = np.array(self.C.eigenbasis, float)
+        y = z[:, 0:1] * basis[:, 0]  # purecma's dot: sum over j of B[i][j] z[j], j in order
+        for j in range(1, n):
+            y = y + z[:, j : j + 1] * basis[:, j]
+        candidates: np.ndarray = np.asarray(self.xmean, float) + y
+        return candidates
+
+    def tell(self, arx: np.ndarray, fitvals: list[float]) -> None:  # type: ignore[override]
+        super().tell(np.asarray(arx).tolist(), fitvals)
 
 
 class _PosteriorPolicy(abc.ABC):
@@ -158,10 +202,6 @@ class PimPolicy(_PosteriorPolicy):
         self._cma_parameters = _EliteCmaParameters(popsize, int(min(config.num_elite, popsize)), len(self.step))
         super().__init__(config, TolerancePosterior.FromConfig(config, component, board, defects))
 
-    def _normal(self, mean: float, std: float) -> float:
-        """purecma's `randn`: draws from the policy's seeded stream."""
-        return mean + std * self.rng.standard_normal()
-
     def _maximize(self) -> tuple[np.ndarray, float]:
         post = self.posterior
         n_cand = min(self.config.num_candidates, len(post.board_error_m))
@@ -172,12 +212,11 @@ class PimPolicy(_PosteriorPolicy):
         best = int(np.argmax(p))
         best_xy, best_p = candidates[best], float(p[best])
         x0 = best_xy
-        es = purecma.CMAES([0.0] * dim, 1.0, popsize=self._cma_parameters.lam, randn=self._normal)
-        es.params = self._cma_parameters
+        es = _FastCmaes(self._cma_parameters, self.rng)
         step = self.sigma0_m if dim == 2 else self.step  # the scalar keeps the 2-D arithmetic bit for bit
         for generation in range(self.config.num_generations):
             z = es.ask()
-            xy = x0 + step * np.array(z)
+            xy = x0 + step * z
             p = post.success_probability(xy)
             i = int(np.argmax(p))
             if p[i] > best_p:

@@ -273,6 +273,30 @@ def test_binary_feedback_is_todays_pim(scenario):
     np.testing.assert_array_equal(binary.propose().xy_m, today.propose().xy_m)
 
 
+def test_the_sweeps_likelihood_shortcuts_are_exact(scenario):
+    """What lets a sweep evaluate the likelihood only for the samples it moved: each
+    sample's stored log-likelihood is, bit for bit, the whole history's for its (e, d) after
+    conditioning on contact failures and their moves, and the likelihood of any subset of
+    samples (one included) is the population's for those samples."""
+    policy = _contact_pim(scenario, **PAPER_LEARNED_PIM)
+    task = SampleTasks(scenario, 1, 4)[0]
+    delta = tolerance_m(scenario.component, scenario.board)
+    wrench = TaskWrenchModel.FromComponent(scenario.pim.contact, scenario.component, delta)
+    rng = np.random.default_rng([4, 1])
+    post = policy.posterior
+    xy_m = np.array([[0.25, 0.0], [0.0, -0.3], [-0.2, 0.2], [0.3, 0.3]]) * MM
+    for xy in xy_m:
+        policy.report_failure(xy, wrench.wrench(task, xy, rng))
+        policy.propose()
+        assert len(post.observations) == len(post.failed_xy_m) and len(post.all_e) > 100
+        assert np.array_equal(post.all_log_lik, post._history_log_lik(post.all_e, post.all_d))
+    assert sum(obs is not None for obs in post.observations) >= 3
+    full = post._history_log_lik(post.all_e, post.all_d)
+    for size in (1, 2, 17):
+        rows = np.random.default_rng(size).choice(len(post.all_e), size=size, replace=False)
+        assert np.array_equal(post._history_log_lik(post.all_e[rows], post.all_d[rows]), full[rows])
+
+
 def test_feedback_and_contact_fields_are_checked_with_their_names():
     from drake_insert.common.validation import ScenarioError
 

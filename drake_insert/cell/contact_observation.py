@@ -231,9 +231,12 @@ def LoadWeights(config: ContactModelConfig, pin_xy_S_m: np.ndarray, touching: np
     g = np.asarray(config.load_gradient_per_m, float)
     s = pin_xy_S_m @ g
     s = np.where(touching, s, -np.inf)
-    top = np.max(s, axis=-1, keepdims=True)
+    top = s[..., 0].copy()  # the max over the pins (exact in any order; a loop beats a reduction over K)
+    for k in range(1, s.shape[-1]):
+        np.maximum(top, s[..., k], out=top)
+    top = top[..., None]
     with np.errstate(invalid="ignore"):
-        w = np.where(touching, np.exp(s - np.where(np.isfinite(top), top, 0.0)), 0.0)
+        w = np.exp(s - np.where(np.isfinite(top), top, 0.0))  # exp(-inf) = 0 where a tip does not touch
         shares: np.ndarray = w / np.sum(w, axis=-1, keepdims=True)
         return shares
 
@@ -250,7 +253,8 @@ def PredictedCop(
     else:
         w = LoadWeights(config, pin_xy_S_m, touching)
     mean = np.einsum("...k,...kj->...j", w, pin_xy_S_m)
-    spread2 = np.einsum("...k,...k->...", w, np.sum((pin_xy_S_m - mean[..., None, :]) ** 2, axis=-1))
+    gap_x, gap_y = pin_xy_S_m[..., 0] - mean[..., 0, None], pin_xy_S_m[..., 1] - mean[..., 1, None]
+    spread2 = np.einsum("...k,...k->...", w, gap_x * gap_x + gap_y * gap_y)  # the sum over the 2 axes, per axis
     return mean, np.sqrt(np.maximum(spread2, 0.0))
 
 

@@ -56,14 +56,14 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np
     0) intersect. A non-empty intersection of discs contains a disc centre or a pairwise
     intersection point of two circles, so those candidates are tested against every disc
     (vectorized)."""
-    uniform = UniformTolerance(delta_m)
+    uniform = delta_m if isinstance(delta_m, float) else UniformTolerance(delta_m)
     if uniform is None:
         return _InsertableMaskPerPin(np.asarray(pin_offsets_m, float), np.asarray(delta_m, float))
     delta_m = uniform
     d = np.asarray(pin_offsets_m, float)
     n, k = d.shape[:2]
     out = np.ones(n, dtype=bool)
-    bent = np.any(d != 0.0, axis=-1)
+    bent = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)
     nb = bent.sum(axis=1)
     rho = np.linalg.norm(d, axis=-1)
     # At most one bent pin (and a straight one): the two points are rho apart.
@@ -89,9 +89,14 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np
     for m in np.unique(m_of):
         rows = many[m_of == m]
         chunks = max(1, math.ceil(len(rows) * 2 * m**3 / INSERTABLE_MASK_CHUNK_POINTS))
-        for chunk in np.array_split(rows, chunks):
+        for chunk in np.array_split(rows, chunks) if chunks > 1 else [rows]:
             out[chunk] = _DiscsShareAPoint(d[chunk], bent[chunk], int(m), delta_m)
     return out
+
+
+def _AtLeastTwo(rows: np.ndarray) -> np.ndarray:
+    """rows, with its one row twice when there is only one (see ContactPosterior._log_lik)."""
+    return np.repeat(rows, 2) if len(rows) == 1 else rows
 
 
 INSERTABLE_MASK_CHUNK_POINTS = 4_000_000  # candidate-pin distances per vectorized chunk
@@ -115,7 +120,7 @@ def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -
         return out
     pts, m = pts[hard], pts.shape[1]
     centre_ok = np.all(pair2[hard] <= tol, axis=2).any(axis=1)
-    i, j = np.triu_indices(m, 1)
+    i, j = _PairIndices(m)
     a, b = pts[:, i], pts[:, j]  # (n, P, 2)
     mid = 0.5 * (a + b)
     ab = b - a
@@ -129,6 +134,14 @@ def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -
     inside = np.all(np.sum((cands[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1) <= tol, axis=2) & cvalid
     out[hard] = centre_ok | inside.any(axis=1)
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _PairIndices(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """np.triu_indices(m, 1), memoized (it costs more than the rest of a small mask)."""
+    i, j = np.triu_indices(m, 1)
+    i.flags.writeable = j.flags.writeable = False
+    return i, j
 
 
 def _InsertableMaskPerPin(d: np.ndarray, delta_m: np.ndarray, chunk: int = 4096) -> np.ndarray:
@@ -445,90 +458,100 @@ class ContactPosterior(TolerancePosterior):
         e_scales = np.array([e_step, *fine])  # (3, dims of e)
         d_scales = np.array([0.25 * delta_s, 0.0625 * delta_s])
         num_kinds = 6 if can_guide else 5
-        for sweep in range(self.num_move_sweeps if sweeps is None else sweeps):
-            if distinct is not None and sweep >= self.min_move_sweeps and np.mean(distinct) >= 0.9:
-                break
-            kind = rng.integers(num_kinds, size=n)
-            e_new, d_new = e.copy(), d.copy()
-            log_q = np.zeros(n)
-            bent_old = np.any(d != 0.0, axis=-1)  # (n, k)
-            # 0: walk on e (with yaw, e is (n, 3): the turn walks at its own scales).
-            walk = np.flatnonzero(kind == 0)
-            e_new[walk] += rng.standard_normal((len(walk), e.shape[1])) * e_scales[rng.integers(3, size=len(walk))]
-            # 1, 2: redraws from the prior.
-            which = bendable_pins[rng.integers(len(bendable_pins), size=n)]
-            redraw = np.flatnonzero(kind == 1)
-            d_new[redraw, which[redraw]] = defects.sample_pin_offsets_m(1, rng, size=len(redraw))[:, 0]
-            rebend = np.flatnonzero((kind == 2) & bent_old[rows, which])
-            rho = rng.uniform(0.0, rho_max, len(rebend))
-            angle = rng.uniform(0.0, 2.0 * np.pi, len(rebend))
-            d_new[rebend, which[rebend]] = np.stack([rho * np.cos(angle), rho * np.sin(angle)], axis=-1)
-            # 3: walk on one bent pin, chosen uniformly among the sample's bent pins (their
-            # number does not change, so the choice is symmetric).
-            nb = bent_old.sum(axis=1)
-            local = np.flatnonzero((kind == 3) & (nb > 0))
-            if len(local):
-                rank = (rng.random(len(local)) * nb[local]).astype(int)
-                pin = np.argmax(np.cumsum(bent_old[local], axis=1) > rank[:, None], axis=1)
-                step = d_scales[rng.integers(2, size=len(local))][:, None]
-                d_new[local, pin] += rng.standard_normal((len(local), 2)) * step
-                rho_old = np.linalg.norm(d[local, pin], axis=-1)
-                rho_new = np.linalg.norm(d_new[local, pin], axis=-1)
-                with np.errstate(divide="ignore"):
+        tilt_ins, tilt_non = (float(t) for t in self._log_tilt(np.array([True, False])))
+        tilt_best = max(tilt_ins, tilt_non)
+        with np.errstate(divide="ignore", invalid="ignore"):  # ratios of proposals outside the prior: -inf
+            for sweep in range(self.num_move_sweeps if sweeps is None else sweeps):
+                if distinct is not None and sweep >= self.min_move_sweeps and np.mean(distinct) >= 0.9:
+                    break
+                kind = rng.integers(num_kinds, size=n)
+                e_new, d_new = e.copy(), d.copy()
+                log_q = np.zeros(n)
+                bent_old = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)  # (n, k)
+                # 0: walk on e (with yaw, e is (n, 3): the turn walks at its own scales).
+                walk = np.flatnonzero(kind == 0)
+                e_new[walk] += rng.standard_normal((len(walk), e.shape[1])) * e_scales[rng.integers(3, size=len(walk))]
+                # 1, 2: redraws from the prior.
+                which = bendable_pins[rng.integers(len(bendable_pins), size=n)]
+                redraw = np.flatnonzero(kind == 1)
+                d_new[redraw, which[redraw]] = defects.sample_pin_offsets_m(1, rng, size=len(redraw))[:, 0]
+                rebend = np.flatnonzero((kind == 2) & bent_old[rows, which])
+                rho = rng.uniform(0.0, rho_max, len(rebend))
+                angle = rng.uniform(0.0, 2.0 * np.pi, len(rebend))
+                d_new[rebend, which[rebend]] = np.stack([rho * np.cos(angle), rho * np.sin(angle)], axis=-1)
+                # 3: walk on one bent pin, chosen uniformly among the sample's bent pins (their
+                # number does not change, so the choice is symmetric).
+                nb = bent_old.sum(axis=1)
+                local = np.flatnonzero((kind == 3) & (nb > 0))
+                if len(local):
+                    rank = (rng.random(len(local)) * nb[local]).astype(int)
+                    pin = np.argmax(np.cumsum(bent_old[local], axis=1) > rank[:, None], axis=1)
+                    step = d_scales[rng.integers(2, size=len(local))][:, None]
+                    d_new[local, pin] += rng.standard_normal((len(local), 2)) * step
+                    rho_old = np.linalg.norm(d[local, pin], axis=-1)
+                    rho_new = np.linalg.norm(d_new[local, pin], axis=-1)
                     log_q[local] = np.where(rho_new <= rho_max, np.log(rho_old) - np.log(rho_new), -np.inf)
-            # 4: e and the bent pins shifted by one step.
-            shift = np.flatnonzero(kind == 4)
-            if len(shift):
-                step_xy = rng.standard_normal((len(shift), 2)) * e_scales[1 + rng.integers(2, size=len(shift)), :2]
-                e_new[shift, :2] += step_xy
-                d_new[shift] += step_xy[:, None, :] * bent_old[shift][..., None]
-                rho_old = np.where(bent_old[shift], np.linalg.norm(d[shift], axis=-1), 1.0)
-                rho_new = np.where(bent_old[shift], np.linalg.norm(d_new[shift], axis=-1), 1.0)
-                with np.errstate(divide="ignore"):
+                # 4: e and the bent pins shifted by one step.
+                shift = np.flatnonzero(kind == 4)
+                if len(shift):
+                    step_xy = rng.standard_normal((len(shift), 2)) * e_scales[1 + rng.integers(2, size=len(shift)), :2]
+                    e_new[shift, :2] += step_xy
+                    d_new[shift] += step_xy[:, None, :] * bent_old[shift][..., None]
+                    rho_old = np.where(bent_old[shift], np.linalg.norm(d[shift], axis=-1), 1.0)
+                    rho_new = np.where(bent_old[shift], np.linalg.norm(d_new[shift], axis=-1), 1.0)
                     log_q[shift] = np.where(
                         np.all(rho_new <= rho_max, axis=1), np.sum(np.log(rho_old) - np.log(rho_new), axis=1), -np.inf
                     )
-            moved_e = np.flatnonzero((kind == 0) | (kind == 4))
-            log_q[moved_e] += self.model.board_error_log_density(e_new[moved_e]) - self.model.board_error_log_density(e[moved_e])
-            # 5: guided independence proposal.
-            guided = np.flatnonzero(kind == 5)
-            if len(guided) and guide is not None:
-                e_new[guided], d_new[guided] = self._guided(len(guided), guide, rng)
-                log_q[guided] = self._log_guide_ratio(d[guided], guide) - self._log_guide_ratio(d_new[guided], guide)
-            # The new class. Straightening a pin while another stays straight only removes a
-            # point from the set {0} + {d_k} (an insertable sample stays so); bending a
-            # straight pin while another stays straight only adds one (a non-insertable
-            # sample stays so); the walk on e leaves d as it is.
-            straight_new = ~np.any(d_new != 0.0, axis=-1)
-            straight_old = ~bent_old
-            safe = np.where(
-                cls,
-                straight_new[rows, which] & (straight_new.sum(axis=1) >= 2),
-                straight_old[rows, which] & (straight_old.sum(axis=1) >= 2),
-            )
-            # (Per-pin tolerances or pegs: a straight pin is not like every other; only the
-            # walk on e is known to keep the class.)
-            safe = ((safe & ((kind == 1) | (kind == 2)) & self.model.exchangeable) | (kind == 0)) & np.isfinite(log_q)
-            lik_new = self._history_log_lik(e_new, d_new)
-            log_u = np.log(rng.random(n))
-            with np.errstate(invalid="ignore"):
+                moved_e = np.flatnonzero((kind == 0) | (kind == 4))
+                log_q[moved_e] += self.model.board_error_log_density(e_new[moved_e]) - self.model.board_error_log_density(e[moved_e])
+                # 5: guided independence proposal.
+                guided = np.flatnonzero(kind == 5)
+                if len(guided) and guide is not None:
+                    e_new[guided], d_new[guided] = self._guided(len(guided), guide, rng)
+                    log_q[guided] = self._log_guide_ratio(d[guided], guide) - self._log_guide_ratio(d_new[guided], guide)
+                # The new class. Straightening a pin while another stays straight only removes a
+                # point from the set {0} + {d_k} (an insertable sample stays so); bending a
+                # straight pin while another stays straight only adds one (a non-insertable
+                # sample stays so); the walk on e leaves d as it is.
+                straight_new = (d_new[..., 0] == 0.0) & (d_new[..., 1] == 0.0)
+                straight_old = ~bent_old
+                safe = np.where(
+                    cls,
+                    straight_new[rows, which] & (straight_new.sum(axis=1) >= 2),
+                    straight_old[rows, which] & (straight_old.sum(axis=1) >= 2),
+                )
+                # (Per-pin tolerances or pegs: a straight pin is not like every other; only the
+                # walk on e is known to keep the class.)
+                finite_q = np.isfinite(log_q)
+                safe = ((safe & ((kind == 1) | (kind == 2)) & self.model.exchangeable) | (kind == 0)) & finite_q
+                # The history's likelihood only where the proposal moved the sample and its
+                # ratio is finite: an unmoved sample keeps its log-likelihood, which is bit for bit
+                # what the history's would give (a failure's terms add in order either way), and a
+                # proposal outside the prior is rejected whatever its likelihood.
+                moved = np.flatnonzero(finite_q & (np.any(e_new != e, axis=1) | np.any((d_new != d).reshape(n, -1), axis=1)))
+                lik_new = np.where(finite_q, lik, -np.inf)
+                if len(moved):
+                    rows_eval = _AtLeastTwo(moved)
+                    lik_new[rows_eval] = self._history_log_lik(e_new[rows_eval], d_new[rows_eval])
+                log_u = np.log(rng.random(n))
                 log_ratio = lik_new - lik + log_q
                 # The class (an enclosing-circle test) only where the move could be accepted
                 # with the more favourable of the two classes.
-                tilt_gain = np.max(self._log_tilt(np.array([True, False]))) - self._log_tilt(cls)
-                idx = np.flatnonzero(~safe & np.isfinite(lik_new) & (log_u < log_ratio + tilt_gain))
-            cls_new = cls.copy()
-            cls_new[idx] = InsertableMask(d_new[idx], delta)
-            log_ratio = log_ratio + self._log_tilt(cls_new) - self._log_tilt(cls)
-            with np.errstate(invalid="ignore"):
+                tilt_old = np.where(cls, tilt_ins, tilt_non)  # self._log_tilt(cls)
+                idx = np.flatnonzero(~safe & np.isfinite(lik_new) & (log_u < log_ratio + (tilt_best - tilt_old)))
+                cls_new = cls.copy()
+                cls_new[idx] = InsertableMask(d_new[idx], delta)
+                log_ratio = log_ratio + np.where(cls_new, tilt_ins, tilt_non) - tilt_old
                 accept = (log_u < log_ratio) & np.isfinite(lik_new) & np.isfinite(log_ratio)
-            accept &= safe | np.isin(rows, idx)
-            e = np.where(accept[:, None], e_new, e)
-            d = np.where(accept[:, None, None], d_new, d)
-            lik = np.where(accept, lik_new, lik)
-            cls = np.where(accept, cls_new, cls)
-            if distinct is not None:
-                distinct = distinct | accept
+                tested = safe.copy()
+                tested[idx] = True
+                accept &= tested
+                e = np.where(accept[:, None], e_new, e)
+                d = np.where(accept[:, None, None], d_new, d)
+                lik = np.where(accept, lik_new, lik)
+                cls = np.where(accept, cls_new, cls)
+                if distinct is not None:
+                    distinct = distinct | accept
         self.all_e, self.all_d, self.all_log_lik, self.all_insertable = e, d, lik, cls
 
     @property
@@ -569,21 +592,30 @@ class ContactPosterior(TolerancePosterior):
             holes = e[:, None, :2] + rotate_xy(p[None], e[:, 2:3])  # (N, K, 2)
             turned = rotate_xy((p + d)[None], failed_xy_m[:, 2, None, None])  # (F, N, K, 2)
             dx = failed_xy_m[:, None, None, :2] + turned - holes[None]
-        else:
-            c = d - e[:, None, :]  # (N, K, 2)
-            dx = failed_xy_m[:, None, None, :] + c  # (F, N, K, 2)
-        touching = dx[..., 0] * dx[..., 0] + dx[..., 1] * dx[..., 1] > self.model.delta_m * self.model.delta_m
-        out = np.where(touching.any(axis=2).all(axis=0), 0.0, -np.inf)
+            dx_x, dx_y = dx[..., 0], dx[..., 1]
+        else:  # per axis, on contiguous (F, N, K) arrays: the same sums as on (F, N, K, 2)
+            dx_x = failed_xy_m[:, 0, None, None] + (d[..., 0] - e[:, 0:1])
+            dx_y = failed_xy_m[:, 1, None, None] + (d[..., 1] - e[:, 1:2])
+        touching = dx_x * dx_x + dx_y * dx_y > self.model.delta_m * self.model.delta_m
+        explained = touching.any(axis=2).all(axis=0)
+        out = np.where(explained, 0.0, -np.inf)
         seen = [i for i, obs in enumerate(observations) if obs is not None]
         seen_obs = [obs for obs in observations if obs is not None]
-        if seen:
-            pin_xy_S = self.nominal_pin_xy_m + d  # (N, K, 2)
-            loaded = FirstContacts(touching[seen], self.tip_height_m)
-            mean, spread = PredictedCop(pin_xy_S[None], loaded, self.contact)  # (F', N, 2), (F', N)
+        if seen and explained.any():
+            # The CoP's density only where every failure is explained (elsewhere the sum is
+            # -inf whatever it adds), on at least two rows: numpy's reductions over one row
+            # take another path, whose last bits differ from the population's.
+            rows = _AtLeastTwo(np.flatnonzero(explained))
+            pin_xy_S = self.nominal_pin_xy_m + d[rows]  # (R, K, 2)
+            loaded = FirstContacts(touching[seen][:, rows], self.tip_height_m)
+            mean, spread = PredictedCop(pin_xy_S[None], loaded, self.contact)  # (F', R, 2), (F', R)
             cop = np.array([obs.cop_xy_m for obs in seen_obs])[:, None, :]
             base_var = np.array([self._base_var(obs) for obs in seen_obs])[:, None]
             ll = CopLogDensity(cop, base_var, mean, spread, self.contact, self.footprint_area_m2)
-            out = out + ll.sum(axis=0)
+            total = ll[0]
+            for term in ll[1:]:  # in failure order, as the sum over the population's axis 0
+                total = total + term
+            out[rows] = out[rows] + total
         return out
 
     def _base_var(self, obs: ContactObservation) -> float:

@@ -503,7 +503,8 @@ class ContactPosterior(TolerancePosterior):
                         np.all(rho_new <= rho_max, axis=1), np.sum(np.log(rho_old) - np.log(rho_new), axis=1), -np.inf
                     )
                 moved_e = np.flatnonzero((kind == 0) | (kind == 4))
-                log_q[moved_e] += self.model.board_error_log_density(e_new[moved_e]) - self.model.board_error_log_density(e[moved_e])
+                log_density = self.model.board_error_log_density
+                log_q[moved_e] += log_density(e_new[moved_e]) - log_density(e[moved_e])
                 # 5: guided independence proposal.
                 guided = np.flatnonzero(kind == 5)
                 if len(guided) and guide is not None:

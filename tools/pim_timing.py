@@ -1,15 +1,19 @@
 """PIM's computation per proposal, pass/fail against contact feedback, measured side by side:
 both policies run task by task on the same tasks in one process (task i with binary, then
 with contact), so that the load of a shared machine falls on both alike. Prints the median
-and p95 per proposal of each and their ratio.
+and p95 per proposal of each and their ratio. `--clock cpu` times each proposal with the
+process's CPU time instead of the wall clock: on a loaded machine it leaves out the time the
+process waits for a core (not the slowdown of the cores and caches that others share).
 
-    .venv/bin/python tools/pim_timing.py [--tasks 200] [--seed 11] [--set KEY=VALUE ...] [--json OUT.json]
+    .venv/bin/python tools/pim_timing.py [--tasks 200] [--seed 11] [--set KEY=VALUE ...] [--clock wall|cpu]
+        [--json OUT.json]
 """
 
 import argparse
 import dataclasses
 import json
 import sys
+import time
 
 import numpy as np
 
@@ -17,7 +21,24 @@ from drake_insert.cell.components import pin_tolerances_m
 from drake_insert.common.files import WriteAtomically
 from drake_insert.episode.tasks import RunTask, SampleTasks, TaskWrenchModel
 from drake_insert.scenario import LoadScenario
+from drake_insert.systems.pim.api import Proposal
 from drake_insert.systems.pim.factory import MakePolicy
+
+
+class _Timed:
+    """A policy whose propose() is timed with `clock` (the times in `t_s`)."""
+
+    def __init__(self, policy, clock):
+        self._policy, self._clock, self.t_s = policy, clock, []
+
+    def propose(self) -> Proposal:
+        start = self._clock()
+        proposal = self._policy.propose()
+        self.t_s.append(self._clock() - start)
+        return proposal
+
+    def __getattr__(self, name):
+        return getattr(self._policy, name)
 
 
 def main() -> None:
@@ -26,6 +47,7 @@ def main() -> None:
     parser.add_argument("--set", nargs="*", default=[])
     parser.add_argument("--tasks", type=int, default=200)
     parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="wall clock or process CPU time")
     parser.add_argument("--json", metavar="OUT.json")
     args = parser.parse_args()
     if args.tasks < 1:
@@ -33,16 +55,21 @@ def main() -> None:
         sys.exit(2)
     scenario = LoadScenario(args.scenario, args.set)
     delta = pin_tolerances_m(scenario.component, scenario.board)
-    policies = {f: MakePolicy("pim", scenario, dataclasses.replace(scenario.pim, feedback=f)) for f in ("binary", "contact")}
+    clock = time.perf_counter if args.clock == "wall" else time.process_time
+    policies = {
+        f: _Timed(MakePolicy("pim", scenario, dataclasses.replace(scenario.pim, feedback=f)), clock)
+        for f in ("binary", "contact")
+    }
     wrench = TaskWrenchModel.FromComponent(scenario.pim.contact, scenario.component, delta)
     times: dict[str, list[float]] = {f: [] for f in policies}
     tasks = SampleTasks(scenario, args.tasks, args.seed)
     for i, task in enumerate(tasks):
         task_seed = int(np.random.SeedSequence([args.seed, i]).generate_state(1)[0])  # as pim-bench
         for feedback, policy in policies.items():
-            result = RunTask(policy, task, delta, 20, task_seed, wrench if feedback == "contact" else None)
-            times[feedback].extend(result.t_comp_s)
-    out = {"tasks": args.tasks, "seed": args.seed, "set": args.set}
+            RunTask(policy, task, delta, 20, task_seed, wrench if feedback == "contact" else None)  # type: ignore[arg-type]
+    for feedback, policy in policies.items():
+        times[feedback] = policy.t_s
+    out = {"tasks": args.tasks, "seed": args.seed, "set": args.set, "clock": args.clock}
     for feedback, t in times.items():
         out[feedback] = {
             "proposals": len(t),

@@ -86,6 +86,12 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np
     # bent pins and one straight pin (more straight pins repeat the point 0), in chunks of
     # bounded memory (a 40-pin part has up to ~15 bent pins, 210 pairs).
     m_of = np.minimum(k, nb[many] + 1)
+    top = int(m_of.max())
+    if len(many) * top**3 <= INSERTABLE_MASK_MERGE_POINTS:
+        # Few samples: one group of the most points, the others' lists padded with more
+        # straight pins (repeats of the point 0 add no disc, no candidate and no distance
+        # that is not already there), so every answer is the group's.
+        m_of = np.full(len(many), top)
     for m in np.unique(m_of):
         rows = many[m_of == m]
         chunks = max(1, math.ceil(len(rows) * 2 * m**3 / INSERTABLE_MASK_CHUNK_POINTS))
@@ -100,6 +106,7 @@ def _AtLeastTwo(rows: np.ndarray) -> np.ndarray:
 
 
 INSERTABLE_MASK_CHUNK_POINTS = 4_000_000  # candidate-pin distances per vectorized chunk
+INSERTABLE_MASK_MERGE_POINTS = 100_000  # below this (samples x points³), one group for all
 
 
 def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -> np.ndarray:
@@ -108,7 +115,7 @@ def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -
     bounding box's centre within delta of every point (yes), two points more than 2 delta
     apart (no); the rest by the candidates (disc centres, pairwise circle crossings)."""
     order = np.argsort(~bent, axis=1, kind="stable")
-    pts = np.take_along_axis(d, order[:, :m, None], axis=1)  # (n, m, 2)
+    pts = d[np.arange(len(d))[:, None], order[:, :m]]  # (n, m, 2)
     tol = delta_m * delta_m * (1.0 + 1e-9) + 1e-24
     centre = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
     yes = np.all(np.sum((pts - centre[:, None, :]) ** 2, axis=-1) <= tol, axis=1)
@@ -567,7 +574,9 @@ class ContactPosterior(TolerancePosterior):
         which the local moves reach slowly."""
         e, d = self.model.sample(n, rng)
         forced = np.flatnonzero(rng.random(n) < 0.5)
-        j = rng.choice(len(guide), size=len(forced), p=guide)
+        cdf = np.cumsum(guide)  # j ~ guide: rng.choice(K, p=guide)'s draws, without its checks of p
+        cdf /= cdf[-1]
+        j = np.searchsorted(cdf, rng.random(len(forced)), side="right")
         rho = rng.uniform(0.0, self.model.defects.rho_max_m, len(forced))
         angle = rng.uniform(0.0, 2.0 * np.pi, len(forced))
         d[forced, j] = np.stack([rho * np.cos(angle), rho * np.sin(angle)], axis=-1)
@@ -576,7 +585,7 @@ class ContactPosterior(TolerancePosterior):
     def _log_guide_ratio(self, d: np.ndarray, guide: np.ndarray) -> np.ndarray:
         """log of the guided proposal's density over the prior's: 1/2 + 1/2 sum_j guide_j
         1[d_j bent] / p_bend (so an independence move's ratio is L' r / (L r'))."""
-        bent = np.any(d != 0.0, axis=-1).astype(float)
+        bent = ((d[..., 0] != 0.0) | (d[..., 1] != 0.0)).astype(float)
         log_r: np.ndarray = np.log(0.5 + 0.5 * (bent @ guide) / self.model.defects.p_bend)
         return log_r
 

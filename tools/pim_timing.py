@@ -4,14 +4,20 @@ with contact), so that the load of a shared machine falls on both alike. Prints 
 and p95 per proposal of each and their ratio. `--clock cpu` times each proposal with the
 process's CPU time instead of the wall clock: on a loaded machine it leaves out the time the
 process waits for a core (not the slowdown of the cores and caches that others share).
+`--profile OUT.txt` runs each policy's proposals under cProfile and writes where their time
+went (cumulative, the PIM functions first), e.g. for docs/figures/; the times printed are
+then the profiler's, several times longer.
 
     .venv/bin/python tools/pim_timing.py [--tasks 200] [--seed 11] [--set KEY=VALUE ...] [--clock wall|cpu]
-        [--json OUT.json]
+        [--json OUT.json] [--profile OUT.txt]
 """
 
 import argparse
+import cProfile
 import dataclasses
+import io
 import json
+import pstats
 import sys
 import time
 
@@ -28,13 +34,17 @@ from drake_insert.systems.pim.factory import MakePolicy
 class _Timed:
     """A policy whose propose() is timed with `clock` (the times in `t_s`)."""
 
-    def __init__(self, policy, clock):
-        self._policy, self._clock, self.t_s = policy, clock, []
+    def __init__(self, policy, clock, profile: cProfile.Profile | None = None):
+        self._policy, self._clock, self.t_s, self.profile = policy, clock, [], profile
 
     def propose(self) -> Proposal:
+        if self.profile is not None:
+            self.profile.enable()
         start = self._clock()
         proposal = self._policy.propose()
         self.t_s.append(self._clock() - start)
+        if self.profile is not None:
+            self.profile.disable()
         return proposal
 
     def __getattr__(self, name):
@@ -49,6 +59,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="wall clock or process CPU time")
     parser.add_argument("--json", metavar="OUT.json")
+    parser.add_argument("--profile", metavar="OUT.txt", help="profile the proposals (cProfile) into OUT.txt")
     args = parser.parse_args()
     if args.tasks < 1:
         print("error: --tasks: expected an integer >= 1", file=sys.stderr)
@@ -57,7 +68,11 @@ def main() -> None:
     delta = pin_tolerances_m(scenario.component, scenario.board)
     clock = time.perf_counter if args.clock == "wall" else time.process_time
     policies = {
-        f: _Timed(MakePolicy("pim", scenario, dataclasses.replace(scenario.pim, feedback=f)), clock)
+        f: _Timed(
+            MakePolicy("pim", scenario, dataclasses.replace(scenario.pim, feedback=f)),
+            clock,
+            cProfile.Profile() if args.profile else None,
+        )
         for f in ("binary", "contact")
     }
     wrench = TaskWrenchModel.FromComponent(scenario.pim.contact, scenario.component, delta)
@@ -82,6 +97,22 @@ def main() -> None:
     print(f"contact / binary median: {out['median_ratio_contact_over_binary']:.2f}")
     if args.json:
         WriteAtomically(args.json, (json.dumps(out, indent=1) + "\n").encode())
+    if args.profile:
+        WriteAtomically(args.profile, _ProfileReport(args, policies).encode())
+
+
+def _ProfileReport(args: argparse.Namespace, policies: dict[str, _Timed]) -> str:
+    """Each policy's cProfile statistics: PIM's own functions by cumulative time, then the
+    30 functions of most internal time."""
+    text = io.StringIO()
+    text.write(f"tools/pim_timing.py --tasks {args.tasks} --seed {args.seed} --set {' '.join(args.set)} (cProfile)\n")
+    for feedback, policy in policies.items():
+        assert policy.profile is not None
+        text.write(f"\n===== {feedback}: {len(policy.t_s)} proposals =====\n")
+        stats = pstats.Stats(policy.profile, stream=text).strip_dirs()
+        stats.sort_stats("cumulative").print_stats(r"(contact|search|posterior|contact_observation|components)\.py", 25)
+        stats.sort_stats("tottime").print_stats(30)
+    return text.getvalue()
 
 
 if __name__ == "__main__":

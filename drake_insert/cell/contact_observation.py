@@ -287,7 +287,8 @@ def CopLogDensity(
     """CopLogLikelihood on arrays that broadcast: observed CoPs (..., 2), their noise² +
     model error² (...), predictions (..., 2) and spreads (...)."""
     var = np.maximum(base_var_m2 + (config.spread_fraction * spread_m) ** 2, 1e-16)
-    d2 = np.sum((cop_xy_m - predicted_cop_m) ** 2, axis=-1)
+    gap_x, gap_y = cop_xy_m[..., 0] - predicted_cop_m[..., 0], cop_xy_m[..., 1] - predicted_cop_m[..., 1]
+    d2 = gap_x * gap_x + gap_y * gap_y  # the sum of squares over the 2 axes, per axis
     eps = config.outlier_probability
     log_out = math.log(eps / footprint_area_m2) if eps > 0 else -np.inf
     with np.errstate(invalid="ignore"):

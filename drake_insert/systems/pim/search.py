@@ -65,7 +65,7 @@ class _FastCmaes(purecma.CMAES):
         self.fitvals: list[float] = []
         self.best = purecma.BestSolution()
 
-    def ask(self) -> np.ndarray:  # type: ignore[override]
+    def ask(self) -> np.ndarray:
         """(popsize, dimension) candidates, as purecma's list of lists would hold them."""
         self.C.update_eigensystem(self.counteval, self.params.lazy_gap_evals)
         n = len(self.xmean)
@@ -78,7 +78,7 @@ class _FastCmaes(purecma.CMAES):
         candidates: np.ndarray = np.asarray(self.xmean, float) + y
         return candidates
 
-    def tell(self, arx: np.ndarray, fitvals: list[float]) -> None:  # type: ignore[override]
+    def tell(self, arx: np.ndarray, fitvals: list[float]) -> None:
         super().tell(np.asarray(arx).tolist(), fitvals)
 
 

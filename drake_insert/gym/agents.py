@@ -6,7 +6,7 @@ from typing import Any
 import numpy as np
 
 from drake_insert.episode.tasks import SampleTasks
-from drake_insert.gym.spaces import ObservedWrench
+from drake_insert.gym.spaces import ObservedPose, ObservedWrench
 from drake_insert.systems.pim.api import AdaptationPolicy
 
 
@@ -14,7 +14,10 @@ class PolicyAgent:
     """Acts with an AdaptationPolicy: each new failure in the observation goes to
     report_failure with its contact observation (the averaged wrench, when the observation
     has one; PIM with contact feedback conditions on it, the baselines ignore it), then
-    propose() is the action (its give-up flag included)."""
+    propose() is the action (its give-up flag included). In an environment with the yaw
+    action (its observation has failed_yaw_rad) each failure is reported as the pose
+    (x, y, theta) when turned (spaces.ObservedPose, as RunTask reports it) and the
+    proposal's yaw is the action's."""
 
     def __init__(self, policy: AdaptationPolicy):
         self.policy = policy
@@ -27,10 +30,18 @@ class PolicyAgent:
     def act(self, observation: dict) -> dict[str, Any]:
         failures = int(observation["failed_mask"].sum())
         for k in range(self._seen, failures):
-            self.policy.report_failure(np.array(observation["failed_offsets_m"][k]), ObservedWrench(observation, k))
+            self.policy.report_failure(ObservedPose(observation, k), ObservedWrench(observation, k))
         self._seen = failures
         proposal = self.policy.propose()
-        return {"offset_m": np.asarray(proposal.xy_m, dtype=np.float64), "give_up": int(proposal.uninsertable)}
+        action = {"offset_m": np.asarray(proposal.xy_m, dtype=np.float64), "give_up": int(proposal.uninsertable)}
+        if "failed_yaw_rad" in observation:
+            action["yaw_rad"] = np.array([float(proposal.yaw_rad)])
+        elif proposal.yaw_rad != 0.0:
+            raise ValueError(
+                f"proposal.yaw_rad: {proposal.yaw_rad!r}: expected 0: the environment has no yaw action "
+                "(make it for a scenario with perception.sigma_yaw_rad > 0)"
+            )
+        return action
 
 
 def RunBenchmarkThroughEnv(env, policy: AdaptationPolicy, scenario, num_tasks: int, seed: int) -> list[dict]:

@@ -23,6 +23,14 @@ episode (any scenario field: component.*, board.*, defects.*, perception.*).
 
 `AttemptVectorEnv` steps many tasks at once in numpy (gymnasium.make_vec's
 "vector_entry_point" mode); "sync" and "async" wrap AttemptEnv as usual.
+
+With a board yaw error in the scenario (perception.sigma_yaw_rad > 0, or a given
+instance.perception_yaw_error_rad) the action has the yaw too (spaces.py: "yaw_rad", within
+max_yaw_rad, default spaces.YAW_BOUND_SIGMAS sigma_theta), an attempt at (x, y, theta)
+inserts iff every tip is within its tolerance (Task.feasible with the turned pins and
+holes), the observation has each failure's yaw, and a give-up is false when some
+(x, y, theta) inserts (as pim-bench counts it). Without one the spaces and arithmetic are
+the translation-only ones.
 """
 
 from pathlib import Path
@@ -34,11 +42,19 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from pydrake.common.yaml import yaml_dump_typed
 
-from drake_insert.cell.components import pin_tolerances_m, sample_instance
+from drake_insert.cell.components import pin_tolerances_m, rotate_xy, sample_instance
 from drake_insert.cell.contact_observation import FirstContacts, LoadWeights, TouchingPins, WindowReadings
 from drake_insert.episode.rewards import FAILURE_PENALTY, TRIAL_WEIGHT
 from drake_insert.episode.tasks import Task, TaskWrenchModel
-from drake_insert.gym.spaces import ActionSpace, CheckAction, ClipCop, ClipWrench, FailureHistory, ObservationSpace
+from drake_insert.gym.spaces import (
+    ActionSpace,
+    CheckAction,
+    ClipCop,
+    ClipWrench,
+    FailureHistory,
+    ObservationSpace,
+    ScenarioYawBound_rad,
+)
 from drake_insert.scenario import DEFAULT_SCENARIO, ApplyOverride, LoadScenario, Scenario, ScenarioFromDict
 
 DEFAULT_MAX_OFFSET_M = 0.002  # action bound: 10 tolerances, 20 sigmas of the camera
@@ -48,6 +64,23 @@ def _LoadScenario(scenario: str | Path | Scenario, overrides) -> Scenario:
     if isinstance(scenario, Scenario):
         return _Override(scenario, overrides) if overrides else scenario
     return LoadScenario(scenario, list(overrides))
+
+
+def HasBoardYaw(scenario: Scenario) -> bool:
+    """Whether the scenario's tasks have a board yaw error (sampled or given)."""
+    return scenario.perception.sigma_yaw_rad > 0 or bool(scenario.instance.perception_yaw_error_rad)
+
+
+def _YawBound(scenario: Scenario, max_yaw_rad: float | None) -> float:
+    """The yaw action's bound for the scenario (0: no yaw action; see ScenarioYawBound_rad)."""
+    if max_yaw_rad is None and not HasBoardYaw(scenario):
+        return 0.0
+    bound = ScenarioYawBound_rad(scenario.perception.sigma_yaw_rad, scenario.instance.perception_yaw_error_rad, max_yaw_rad)
+    if HasBoardYaw(scenario) and bound == 0.0:
+        raise ValueError(
+            "max_yaw_rad: 0.0: expected > 0 rad: the scenario has a board yaw error (instance.perception_yaw_error_rad)"
+        )
+    return bound
 
 
 def _Override(scenario: Scenario, overrides) -> Scenario:
@@ -70,6 +103,7 @@ class AttemptEnv(gymnasium.Env):
         overrides=(),
         max_attempts: int = 20,
         max_offset_m: float = DEFAULT_MAX_OFFSET_M,
+        max_yaw_rad: float | None = None,
     ):
         if max_attempts < 1:
             raise ValueError(f"max_attempts: {max_attempts}: expected an integer >= 1")
@@ -77,8 +111,9 @@ class AttemptEnv(gymnasium.Env):
         self._base = _LoadScenario(scenario, self._overrides)
         self.max_attempts = max_attempts
         self.max_offset_m = max_offset_m
-        self.action_space = ActionSpace(max_offset_m)
-        self.observation_space = ObservationSpace(max_attempts, max_offset_m)
+        self.max_yaw_rad = _YawBound(self._base, max_yaw_rad)
+        self.action_space = ActionSpace(max_offset_m, self.max_yaw_rad)
+        self.observation_space = ObservationSpace(max_attempts, max_offset_m, self.max_yaw_rad)
         self._scenario = self._base
         self._task: Task | None = None
         self._done = True
@@ -98,11 +133,24 @@ class AttemptEnv(gymnasium.Env):
         overrides = tuple(options.get("overrides", ()))
         self._scenario = _Override(self._base, overrides) if overrides else self._base
         s = self._scenario
-        if s.perception.sigma_yaw_rad > 0 or s.instance.perception_yaw_error_rad:
+        yaw = self.max_yaw_rad > 0
+        if not yaw and HasBoardYaw(s):
             # The action is an offset (x, y) and the fast feasibility below is translation-only.
-            raise ValueError("perception.sigma_yaw_rad: the gym's tasks have no board yaw error; expected 0")
+            raise ValueError(
+                f"perception.sigma_yaw_rad: {s.perception.sigma_yaw_rad!r}: expected 0 and no "
+                "instance.perception_yaw_error_rad: this environment was made without the yaw action "
+                "(give the yaw in its scenario or overrides)"
+            )
         if "task" in options:
-            self._task = options["task"]
+            task = options["task"]
+            if not yaw and task.board_yaw_rad != 0.0:
+                raise ValueError(
+                    f"options.task.board_yaw_rad: {task.board_yaw_rad!r}: expected 0: this environment "
+                    "was made without the yaw action"
+                )
+            if yaw and task.nominal_pin_xy_m is None:  # a turned attempt needs the pin positions
+                task = Task(task.pin_offsets_m, task.board_error_m, task.board_yaw_rad, s.component.nominal_pin_xy_m())
+            self._task = task
         else:
             instance = sample_instance(s.component, s.defects, s.perception, s.instance, self.np_random)
             self._task = Task.FromInstance(instance, s.component.nominal_pin_xy_m())
@@ -111,7 +159,7 @@ class AttemptEnv(gymnasium.Env):
         # RunTask's noise stream for a policy seed, or the environment's generator.
         self._noise = np.random.default_rng([int(options["noise_seed"]), 1]) if "noise_seed" in options else self.np_random
         self._tips_m = self._task.pin_offsets_m - self._task.board_error_m  # tip k lands at xy + tips[k]
-        self._history = FailureHistory(self.max_attempts, float(np.min(self._delta_m)), self._wrench_model.lever_arm_m)
+        self._history = FailureHistory(self.max_attempts, float(np.min(self._delta_m)), self._wrench_model.lever_arm_m, yaw=yaw)
         self._attempts = 0
         self._done = False
         return self._observation(), {"attempts": 0}
@@ -122,22 +170,30 @@ class AttemptEnv(gymnasium.Env):
     def step(self, action):
         if self._done:
             raise RuntimeError("step: the episode has ended; call reset() first")
-        offset, give_up = CheckAction(action, self.max_offset_m)
+        pose, give_up = CheckAction(action, self.max_offset_m, self.max_yaw_rad)
+        yaw = len(pose) > 2
         if give_up:
             self._done = True
-            false_give_up = self._task.insertable(self._delta_m)
+            false_give_up = self._task.insertable(self._delta_m, turn=yaw)
             info = {"attempts": self._attempts, "success": False, "gave_up": True, "insertable": false_give_up}
             return self._observation(), -FAILURE_PENALTY if false_give_up else 0.0, True, False, info
         self._attempts += 1
-        d = offset + self._tips_m
-        success = bool(np.all(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= self._delta_m * self._delta_m))
+        offset = pose[:2]
+        if yaw:  # the pose as RunTask gives it (api.AttemptedPose): (x, y) when not turned
+            theta = float(pose[2])
+            pose = offset if theta == 0.0 else pose
+            success = self._task.feasible(pose, self._delta_m)
+        else:
+            theta = 0.0
+            d = offset + self._tips_m
+            success = bool(np.all(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= self._delta_m * self._delta_m))
         reward = -TRIAL_WEIGHT
         if not success:
-            wrench = self._wrench_model.wrench(self._task, offset, self._noise)
+            wrench = self._wrench_model.wrench(self._task, pose, self._noise)
             if wrench is None:
-                self._history.add(offset)
+                self._history.add(offset, yaw_rad=theta)
             else:
-                self._history.add(offset, wrench.wrench_G, wrench.readings(self._wrench_model.config))
+                self._history.add(offset, wrench.wrench_G, wrench.readings(self._wrench_model.config), yaw_rad=theta)
             if self._attempts == self.max_attempts:
                 reward -= FAILURE_PENALTY
         self._done = success or self._attempts == self.max_attempts
@@ -193,12 +249,14 @@ class AttemptVectorEnv(VectorEnv):
         overrides=(),
         max_attempts: int = 20,
         max_offset_m: float = DEFAULT_MAX_OFFSET_M,
+        max_yaw_rad: float | None = None,
     ):
         self.num_envs = num_envs
         self._scenario = _LoadScenario(scenario, tuple(overrides))
         self.max_attempts, self.max_offset_m = max_attempts, max_offset_m
-        self.single_action_space = ActionSpace(max_offset_m)
-        self.single_observation_space = ObservationSpace(max_attempts, max_offset_m)
+        self.max_yaw_rad = _YawBound(self._scenario, max_yaw_rad)
+        self.single_action_space = ActionSpace(max_offset_m, self.max_yaw_rad)
+        self.single_observation_space = ObservationSpace(max_attempts, max_offset_m, self.max_yaw_rad)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         s = self._scenario
@@ -209,6 +267,14 @@ class AttemptVectorEnv(VectorEnv):
         n, k, p = num_envs, max_attempts, self._num_pins
         self._offsets_m = np.zeros((n, p, 2))
         self._tips_m = np.zeros((n, p, 2))
+        # With the yaw action: the pins p_k + d_k in S and the true holes e + R(phi) p_k in
+        # the perceived board frame, and the board errors (e, phi) (Task's).
+        self._nominal_m = s.component.nominal_pin_xy_m()
+        self._pins_m = np.zeros((n, p, 2))
+        self._holes_m = np.zeros((n, p, 2))
+        self._board_error_m = np.zeros((n, 2))
+        self._board_yaw_rad = np.zeros(n)
+        self._failed_yaw = np.zeros((n, k))
         self._failed = np.zeros((n, k, 2))
         self._mask = np.zeros((n, k), dtype=np.int8)
         self._wrench_G = np.zeros((n, k, 6))
@@ -241,14 +307,31 @@ class AttemptVectorEnv(VectorEnv):
         # Task.FromInstance: board error = -perception error; tips d_k - e = d_k + perception error.
         self._offsets_m[which] = offsets
         self._tips_m[which] = offsets + error[:, None, :]
-        for history in (self._failed, self._mask, self._wrench_G, self._cop_m, self._normal_force_N):
+        if self.max_yaw_rad > 0:
+            if instance.perception_yaw_error_rad:
+                theta = np.full(m, float(instance.perception_yaw_error_rad[0]))
+            elif instance.sample_perception_error:
+                theta = self._rng.standard_normal(m) * s.perception.sigma_yaw_rad
+            else:
+                theta = np.zeros(m)
+            # Task.FromInstance with yaw: phi = -theta, e = -R(phi) eps.
+            phi = -theta
+            e = -rotate_xy(error, phi)
+            self._board_yaw_rad[which], self._board_error_m[which] = phi, e
+            self._pins_m[which] = self._nominal_m + offsets
+            self._holes_m[which] = e[:, None, :] + rotate_xy(
+                np.broadcast_to(self._nominal_m, (m, *self._nominal_m.shape)), phi[:, None]
+            )
+        for history in (self._failed, self._failed_yaw, self._mask, self._wrench_G, self._cop_m, self._normal_force_N):
             history[which] = 0
         self._attempts[which] = 0
         self._ended[which] = False
 
     def _observations(self) -> dict:
+        yaw = {"failed_yaw_rad": self._failed_yaw.copy()} if self.max_yaw_rad > 0 else {}
         return {
             "failed_offsets_m": self._failed.copy(),
+            **yaw,
             "failed_mask": self._mask.copy(),
             "contact_mask": self._mask.copy(),  # every failure here has its wrench
             "contact_wrench_G": self._wrench_G.copy(),
@@ -279,12 +362,28 @@ class AttemptVectorEnv(VectorEnv):
             )
         if give_up.shape != (n,) or not np.all((give_up == 0) | (give_up == 1)):
             raise ValueError(f"actions.give_up: {give_up.tolist()}: expected ({n},) values 0 or 1")
+        yaw = self.max_yaw_rad > 0
+        if yaw:
+            theta = np.asarray(actions["yaw_rad"], dtype=np.float64).reshape(-1) if "yaw_rad" in actions else None
+            if theta is None or theta.shape != (n,):
+                got = "missing" if theta is None else f"shape {theta.shape}"
+                raise ValueError(f"actions.yaw_rad: {got}: expected ({n}, 1) numbers in rad")
+            bad = ~(np.isfinite(theta) & (np.abs(theta) <= self.max_yaw_rad))
+            if np.any(bad):
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(
+                    f"actions.yaw_rad[{i}]: {float(theta[i])!r}: expected a finite number in "
+                    f"[-{self.max_yaw_rad:g}, {self.max_yaw_rad:g}] rad"
+                )
         resetting = self._ended.copy()
         self._draw(resetting)
         active = ~resetting
         giving_up = active & (give_up == 1)
         trying = active & ~giving_up
-        d = offsets[:, None, :] + self._tips_m
+        if yaw:  # components.tip_errors_m: xy + R(theta)(p_k + d_k) - (e + R(phi) p_k)
+            d = offsets[:, None, :] + rotate_xy(self._pins_m, theta[:, None]) - self._holes_m
+        else:
+            d = offsets[:, None, :] + self._tips_m
         inside = np.all(np.sum(d * d, axis=-1) <= self._delta_m * self._delta_m, axis=-1)
         success = trying & inside
         rewards = np.where(trying, -TRIAL_WEIGHT, 0.0)
@@ -295,9 +394,12 @@ class AttemptVectorEnv(VectorEnv):
             k = self._attempts[rows] - 1
             self._failed[rows, k] = offsets[rows]
             self._mask[rows, k] = 1
-            wrench = ClipWrench(
-                SimulateWrenches(self._wrench_model, self._offsets_m[rows], self._tips_m[rows], offsets[rows], self._rng)
-            )
+            if yaw:  # TaskWrenchModel.wrench of a turned pose: the tip errors at offset 0
+                self._failed_yaw[rows, k] = theta[rows]
+                tips, xy = d[rows], np.zeros((len(rows), 2))
+            else:
+                tips, xy = self._tips_m[rows], offsets[rows]
+            wrench = ClipWrench(SimulateWrenches(self._wrench_model, self._offsets_m[rows], tips, xy, self._rng))
             cop, fz = CentresOfPressure(wrench, self._wrench_model.lever_arm_m)
             self._wrench_G[rows, k] = wrench
             self._cop_m[rows, k], self._normal_force_N[rows, k] = ClipCop(cop), fz
@@ -305,8 +407,11 @@ class AttemptVectorEnv(VectorEnv):
         rewards -= FAILURE_PENALTY * exhausted
         if np.any(giving_up):
             for i in np.flatnonzero(giving_up):
-                task = Task(self._tips_m[i], np.zeros(2))  # tips relative to the true holes
-                if task.insertable(self._delta_m):
+                if yaw:  # some (x, y, theta) inserts
+                    task = Task(self._offsets_m[i], self._board_error_m[i], float(self._board_yaw_rad[i]), self._nominal_m)
+                else:
+                    task = Task(self._tips_m[i], np.zeros(2))  # tips relative to the true holes
+                if task.insertable(self._delta_m, turn=yaw):
                     rewards[i] -= FAILURE_PENALTY
         terminated = success | giving_up | exhausted
         self._ended = terminated

@@ -60,6 +60,12 @@ class FlatAttemptEnv(gymnasium.Wrapper):
     def __init__(self, env: AttemptEnv, scale_m: float = DEFAULT_SCALE_M):
         super().__init__(env)
         Check(0 < scale_m <= env.max_offset_m, "scale_m", scale_m, f"in (0, {env.max_offset_m:g}] m")
+        Check(
+            env.max_yaw_rad == 0.0,
+            "perception.sigma_yaw_rad",
+            env.scenario.perception.sigma_yaw_rad,
+            "expected 0: the flat SB3 spaces are (x, y, give-up), without the yaw action",
+        )
         self.scale_m = scale_m
         self.contact_force_N = env.scenario.pim.contact.contact_force_N
         k = env.max_attempts
@@ -106,7 +112,7 @@ class Sb3Policy:
     def report_failure(self, xy_m: np.ndarray, wrench: AveragedWrench | None = None) -> None:
         if self._history.count >= self.max_attempts:
             return
-        xy = np.asarray(xy_m, float).reshape(-1)[:2]  # a pose (x, y, theta) has theta 0 here: no yaw in the gym
+        xy = np.asarray(xy_m, float).reshape(-1)[:2]  # its own proposals are never turned: no theta
         if wrench is None:
             self._history.add(xy)
         else:

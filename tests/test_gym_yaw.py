@@ -189,3 +189,74 @@ def test_pim_through_the_env_is_pim_bench_on_a_yaw_scenario(feedback):
     # Some of these tasks need a turn: translation alone inserts fewer than the turned search.
     by_translation = bench["translation_insertable_tasks"]
     assert by_translation < insertable.sum() and ok.sum() > 0
+
+
+@pytest.mark.slow
+def test_insert_env_turns_the_socket_to_the_agents_yaw():
+    """Full physics (the fast cell), a DIP-14 socket, the board perceived 30 mrad turned
+    (its end pins' holes 0.26 mm off, delta = 0.17 mm): through Insert-v0 the attempt at the
+    perceived pose collides and is observed with its yaw 0; the one turned by -30 mrad
+    inserts, OCCT's measured yaw within its tolerance of the agent's."""
+    from drake_insert.scenario import FAST_SCENARIO
+
+    theta = 0.03
+    overrides = [
+        f"component.footprint={PartFootprint('dip14_socket')}",
+        "instance.sample_defects=false",
+        "instance.sample_perception_error=false",
+        "perception.sigma_yaw_rad=0.01",
+        f"instance.perception_yaw_error_rad=[{theta}]",
+    ]
+    env = gym.make(drake_insert.gym.INSERT_ID, overrides=overrides).unwrapped
+    assert env.action_space["yaw_rad"].high[0] == pytest.approx(0.1)
+    check_env(env, skip_render_check=True)
+    env.reset(options={"episode_seed": 0})
+    observation, reward, terminated, _, _ = env.step(_Act())
+    assert not terminated and observation["failed_mask"][0] == 1 and observation["failed_yaw_rad"][0] == 0.0
+    observation, reward, terminated, _, info = env.step(_Act(yaw_rad=-theta))
+    report = info["report"]
+    assert terminated and report["success"], report["reason"]
+    assert report["attempts"] == 2 and report["collisions"] == 1 and report["collisions_undetected"] == 0
+    assert report["attempted_yaw_rad"] == [0.0, -theta]
+    scenario = LoadScenario(FAST_SCENARIO, overrides)
+    assert abs(report["final_yaw_rad"] + theta) <= scenario.occt.reached_yaw_tolerance_rad
+    assert report["max_contact_force_N"] < 20.0 and reward == report["reward"]
+
+
+@pytest.mark.slow
+def test_insert_control_env_turns_the_goal_and_the_physics_decides():
+    """InsertControl-v0 with a board yaw error: the action has a yaw step (sigma_theta per
+    step), the observation the measured and the goal yaw. A DIP-14 whose board is perceived
+    30 mrad turned (end holes 0.26 mm off, delta = 0.17 mm): straight down presses the pins
+    on the board to the 5 N limit; turning -10 mrad on each of the first three steps down
+    inserts."""
+    overrides = [
+        f"component.footprint={PartFootprint('dip14_socket')}",
+        "instance.sample_defects=false",
+        "instance.sample_perception_error=false",
+        "perception.sigma_yaw_rad=0.01",
+        "instance.perception_yaw_error_rad=[0.03]",
+    ]
+    env = gym.make(drake_insert.gym.INSERT_CONTROL_ID, overrides=overrides)
+    assert env.action_space.shape == (4,) and env.observation_space.shape == (14,)
+    assert env.unwrapped.step_yaw_rad == 0.01 and env.observation_space.high[13] == pytest.approx(0.1)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action: \[0.0, 0.0, -1.0\]: expected 4 numbers \(dx, dy, dz, dyaw\)"):
+        env.step([0.0, 0.0, -1.0])
+    for turn_steps, want in ((0, "failure"), (3, "success")):
+        env.reset(seed=1)
+        done, steps, total = False, 0, 0.0
+        while not done:
+            action = np.array([0.0, 0.0, -1.0, -1.0 if steps < turn_steps else 0.0])
+            observation, reward, terminated, truncated, info = env.step(action)
+            steps, done, total = steps + 1, terminated or truncated, total + reward
+        assert terminated and info["outcome"].startswith(want), info
+        assert observation[13] == pytest.approx(-0.01 * turn_steps)  # the goal's yaw
+        if want == "success":  # turned with the goal: within 3 mrad (the end pins 0.03 mm) at the depth
+            assert abs(observation[12] + 0.03) < 0.003
+            assert info["peak_force_N"] < 5.0
+            assert total == pytest.approx(-info["sim_time_s"] - 0.1 * info["peak_force_N"], abs=1e-9)
+        else:
+            assert total <= -100.0
+            assert info["peak_force_N"] > 5.0 and abs(observation[12]) < 0.005  # not turned (the press: ~2 mrad)

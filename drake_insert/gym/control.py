@@ -19,6 +19,13 @@ squared; the last step ends at the termination), -0.1 x the
 rise of the peak F/T force during the step (so they sum to -0.1 F_peak), and -100 on a
 failure; collisions are not counted (there is no SIA to detect them).
 
+With a board yaw error in the scenario (perception.sigma_yaw_rad = sigma_theta > 0) the
+action is a in [-1, 1]^4: a[3] turns the goal's yaw about z_S by step_yaw_rad * a[3]
+(default sigma_theta per step), clipped to ±spaces.YAW_BOUND_SIGMAS sigma_theta from the
+perceived orientation; OCCT turns the socket to it. The observation (14,) adds the
+socket's measured yaw and the goal's (rad) after the 12 above. Without one the spaces are
+the (3,) and (12,) above.
+
 reset(seed=...) seeds DrakeGymEnv's RandomGenerator, from which a new diagram is built:
 the episode seed (component instance, sensor noise) is its first draw, so a seed gives
 the same episode. DrakeGymEnv's reset takes no options. A bad action (NaN, outside
@@ -36,14 +43,14 @@ from gymnasium import spaces
 from pydrake.common import RandomGenerator
 from pydrake.common.value import AbstractValue
 from pydrake.gym import DrakeGymEnv
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_insert.common.validation import Check
 from drake_insert.episode.run import MakeOcct
-from drake_insert.gym.attempt import _LoadScenario
+from drake_insert.gym.attempt import _LoadScenario, _YawBound
 from drake_insert.gym.spaces import MAX_FORCE_N, MAX_TORQUE_NM
 from drake_insert.scenario import FAST_SCENARIO, SampleComponentInstance, Scenario
 from drake_insert.stations.sim import MakeStation
@@ -59,15 +66,23 @@ BELOW_INSERTION_M = 0.0005
 OBSERVATION_BOUND_M = 0.1
 FAILURE_PENALTY = 100.0
 FORCE_WEIGHT = 0.1
+YAW_STEPS_PER_BOUND = 10  # the default yaw step when no sigma_theta is given: the bound / 10
 
 
 @dataclass
 class GoalBox:
-    """Where the goal may go: x̂* (3,) and the box about it (m)."""
+    """Where the goal may go: x̂* (3,) and the box about it (m), and with the yaw action
+    (max_yaw_rad > 0) the goal's yaw within ±max_yaw_rad."""
 
     p_WS_insert_m: np.ndarray
     p_WS_start_m: np.ndarray
     step_m: float = DEFAULT_STEP_M
+    max_yaw_rad: float = 0.0
+    step_yaw_rad: float = 0.0
+
+    @property
+    def yaw(self) -> bool:
+        return self.max_yaw_rad > 0
 
     @property
     def low(self) -> np.ndarray:
@@ -79,15 +94,20 @@ class GoalBox:
 
     def next_goal(self, goal_m: np.ndarray, action: np.ndarray) -> np.ndarray:
         """The goal after an action (a checked action in [-1, 1]^3)."""
-        moved: np.ndarray = np.clip(goal_m + self.step_m * np.asarray(action, float), self.low, self.high)
+        moved: np.ndarray = np.clip(goal_m + self.step_m * np.asarray(action, float)[:3], self.low, self.high)
         return moved
 
+    def next_yaw(self, yaw_rad: float, action: np.ndarray) -> float:
+        """The goal's yaw after an action (a checked action in [-1, 1]^4)."""
+        return float(np.clip(yaw_rad + self.step_yaw_rad * float(action[3]), -self.max_yaw_rad, self.max_yaw_rad))
 
-def CheckControlAction(action: Any) -> np.ndarray:
-    """The action as (3,) floats, or a ValueError naming it: a NaN or out-of-range goal
-    step must not reach the simulator."""
+
+def CheckControlAction(action: Any, yaw: bool = False) -> np.ndarray:
+    """The action as (3,) floats, or (4,) with the yaw step, or a ValueError naming it: a
+    NaN or out-of-range goal step must not reach the simulator."""
     a = np.asarray(action, dtype=np.float64) if isinstance(action, (list, tuple, np.ndarray)) else None
-    Check(a is not None and a.shape == (3,), "action", action, "expected 3 numbers (dx, dy, dz) in [-1, 1]")
+    n, names = (4, "(dx, dy, dz, dyaw)") if yaw else (3, "(dx, dy, dz)")
+    Check(a is not None and a.shape == (n,), "action", action, f"expected {n} numbers {names} in [-1, 1]")
     assert a is not None
     Check(bool(np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0)), "action", a.tolist(), "expected finite numbers in [-1, 1]")
     return a
@@ -95,44 +115,68 @@ def CheckControlAction(action: Any) -> np.ndarray:
 
 class GoalStepper(LeafSystem):
     """The agent's action into the diagram: every time_step the goal moves by the action
-    (GoalBox.next_goal) and gets a new id, OCCT's `goal` input; `observation` is
-    [p_WS - x̂*, goal - x̂*, tared wrench] (12,)."""
+    (GoalBox.next_goal, and next_yaw with the yaw action) and gets a new id, OCCT's `goal`
+    input; `observation` is [p_WS - x̂*, goal - x̂*, tared wrench] (12,), then with the yaw
+    action the socket's measured yaw from R_WS and the goal's (14,). R_WS: the perceived
+    insertion orientation (the yaw's reference)."""
 
-    def __init__(self, box: GoalBox, approach_clearance_m: float, time_step_s: float = TIME_STEP_S):
+    def __init__(
+        self,
+        box: GoalBox,
+        approach_clearance_m: float,
+        time_step_s: float = TIME_STEP_S,
+        R_WS: RotationMatrix | None = None,
+    ):
         super().__init__()
         self._box = box
+        self._R_SW = (R_WS if R_WS is not None else RotationMatrix()).inverse().matrix()
         self._contact_below_z_m = box.p_WS_insert_m[2] + approach_clearance_m
-        self._action = self.DeclareVectorInputPort("action", 3)
+        n = 4 if box.yaw else 3
+        self._action = self.DeclareVectorInputPort("action", n)
         self._tool_pose = self.DeclareAbstractInputPort("tool_pose", AbstractValue.Make(RigidTransform()))
         self._wrench = self.DeclareVectorInputPort("tared_wrench", 6)
-        self._state = self.DeclareDiscreteState(np.array([*box.p_WS_start_m, 0.0]))  # goal (3), goal id
+        # goal (3), goal id, and the goal's yaw with the yaw action
+        self._state = self.DeclareDiscreteState(np.array([*box.p_WS_start_m, 0.0] + ([0.0] if box.yaw else [])))
         self.DeclarePeriodicDiscreteUpdateEvent(time_step_s, 0.0, self._step)
         self.DeclareAbstractOutputPort(
             "goal", lambda: AbstractValue.Make(CartesianGoal(box.p_WS_start_m, Phase.INSERT, 0)), self._goal
         )
-        self.DeclareVectorOutputPort("observation", 12, self._observation)
+        self.DeclareVectorOutputPort("observation", 14 if box.yaw else 12, self._observation)
 
     def _step(self, context, discrete_state) -> None:
         x = context.get_discrete_state(self._state).get_value()
-        action = self._action.Eval(context) if self._action.HasValue(context) else np.zeros(3)
+        n = 4 if self._box.yaw else 3
+        action = self._action.Eval(context) if self._action.HasValue(context) else np.zeros(n)
         goal = self._box.next_goal(x[:3], action)
         changed = not np.array_equal(goal, x[:3])
-        discrete_state.get_mutable_vector(self._state).set_value(np.array([*goal, x[3] + (1.0 if changed else 0.0)]))
+        yaw = []
+        if self._box.yaw:
+            yaw = [self._box.next_yaw(float(x[4]), action)]
+            changed = changed or yaw[0] != x[4]
+        discrete_state.get_mutable_vector(self._state).set_value(np.array([*goal, x[3] + (1.0 if changed else 0.0), *yaw]))
 
     def _goal(self, context, output) -> None:
         x = context.get_discrete_state(self._state).get_value()
         phase = Phase.CONTACT if x[2] < self._contact_below_z_m else Phase.INSERT
-        output.set_value(CartesianGoal(x[:3].copy(), phase, int(x[3])))
+        output.set_value(CartesianGoal(x[:3].copy(), phase, int(x[3]), float(x[4]) if self._box.yaw else 0.0))
 
     def _observation(self, context, output: BasicVector) -> None:
         x = context.get_discrete_state(self._state).get_value()
-        p_WS = self._tool_pose.Eval(context).translation()
+        X_WS = self._tool_pose.Eval(context)
         ref = self._box.p_WS_insert_m
-        output.SetFromVector(np.concatenate([p_WS - ref, x[:3] - ref, self._wrench.Eval(context)]))
+        parts = [X_WS.translation() - ref, x[:3] - ref, self._wrench.Eval(context)]
+        if self._box.yaw:  # the measured yaw about z_S from R_WS (as OCCT's planner measures it)
+            R = self._R_SW @ X_WS.rotation().matrix()
+            parts.append(np.array([math.atan2(R[1, 0], R[0, 0]), x[4]]))
+        output.SetFromVector(np.concatenate(parts))
 
 
-def ObservationBounds() -> tuple[np.ndarray, np.ndarray]:
+def ObservationBounds(max_yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The observation's bounds; with the yaw action the two yaws' (the measured one may
+    overshoot the goal's bound: ±pi)."""
     high = np.concatenate([np.full(6, OBSERVATION_BOUND_M), np.repeat([MAX_FORCE_N, MAX_TORQUE_NM], 3)])
+    if max_yaw_rad > 0:
+        high = np.concatenate([high, [math.pi, max_yaw_rad]])
     return -high, high
 
 
@@ -146,21 +190,34 @@ class InsertControlEnv(DrakeGymEnv):
         overrides=(),
         step_m: float = DEFAULT_STEP_M,
         max_force_N: float = MAX_COLLISION_THRESHOLD_N,
+        max_yaw_rad: float | None = None,
+        step_yaw_rad: float | None = None,
     ):
         Check(0 < step_m <= 0.01, "step_m", step_m, "in (0, 0.01] m per step")
         Check(0 < max_force_N <= MAX_FORCE_N, "max_force_N", max_force_N, f"in (0, {MAX_FORCE_N:g}] N")
         self._scenario = _LoadScenario(scenario, tuple(overrides))
         self.step_m, self.max_force_N = step_m, max_force_N
+        self.max_yaw_rad = _YawBound(self._scenario, max_yaw_rad)
+        if step_yaw_rad is None:
+            step_yaw_rad = self._scenario.perception.sigma_yaw_rad or self.max_yaw_rad / YAW_STEPS_PER_BOUND
+        Check(
+            self.max_yaw_rad == 0 or 0 < step_yaw_rad <= self.max_yaw_rad,
+            "step_yaw_rad",
+            step_yaw_rad,
+            f"in (0, {self.max_yaw_rad:g}] rad per step",
+        )
+        self.step_yaw_rad = float(step_yaw_rad) if self.max_yaw_rad > 0 else 0.0
+        n = 4 if self.max_yaw_rad > 0 else 3
         self._outcome = ""
         self._peak_N = 0.0
         self._reported_peak_N = 0.0
         self._rewarded_s = 0.0
-        low, high = ObservationBounds()
+        low, high = ObservationBounds(self.max_yaw_rad)
         super().__init__(
             simulator=self._make_simulator,
             time_step=TIME_STEP_S,
-            action_space=spaces.Box(-1.0, 1.0, (3,), np.float64),
-            observation_space=spaces.Box(low, high, (12,), np.float64),
+            action_space=spaces.Box(-1.0, 1.0, (n,), np.float64),
+            observation_space=spaces.Box(low, high, low.shape, np.float64),
             reward=self._reward,
             action_port_id="action",
             observation_port_id="observation",
@@ -182,8 +239,14 @@ class InsertControlEnv(DrakeGymEnv):
         builder.AddNamedSystem("station", station)
         _, occt = MakeOcct(scenario, poses, self.episode_seed)
         builder.AddNamedSystem("occt", occt)
-        box = GoalBox(np.asarray(poses.p_WS_insert_m, float), np.asarray(poses.p_WS_start_m, float), self.step_m)
-        stepper = builder.AddNamedSystem("goal_stepper", GoalStepper(box, scenario.sia.approach_clearance_m))
+        box = GoalBox(
+            np.asarray(poses.p_WS_insert_m, float),
+            np.asarray(poses.p_WS_start_m, float),
+            self.step_m,
+            self.max_yaw_rad,
+            self.step_yaw_rad,
+        )
+        stepper = builder.AddNamedSystem("goal_stepper", GoalStepper(box, scenario.sia.approach_clearance_m, R_WS=poses.R_WS))
         tare = builder.AddNamedSystem("tare_request", ConstantVectorSource(np.zeros(1)))
         builder.Connect(station.GetOutputPort("measured_joint_state"), occt.GetInputPort("measured_joint_state"))
         builder.Connect(occt.GetOutputPort("joint_trajectory"), station.GetInputPort("joint_trajectory"))
@@ -244,7 +307,7 @@ class InsertControlEnv(DrakeGymEnv):
             raise RuntimeError("step: call reset() first")
         if self._outcome:
             raise RuntimeError(f"step: the episode has ended ({self._outcome}); call reset() first")
-        observation, reward, terminated, truncated, info = super().step(CheckControlAction(action))
+        observation, reward, terminated, truncated, info = super().step(CheckControlAction(action, self.max_yaw_rad > 0))
         info = {
             **info,
             "outcome": self._outcome,

@@ -14,6 +14,10 @@ gymnasium.Env and not pydrake.gym.DrakeGymEnv.
 reset(seed=...) draws the episode seed (the component instance, the diagram's noise) from
 the environment's generator; options={"episode_seed": s} sets it (the episode of
 RunEpisode(scenario, seed=s)), options={"log_path": p} writes the episode's MCAP log.
+
+With a board yaw error in the scenario (perception.sigma_yaw_rad > 0) the action has the
+yaw too, as Attempt-v0's: SIA carries it into every goal of the attempt and OCCT turns the
+socket to it; the observation has each failure's yaw (SIA's report of it).
 """
 
 import time
@@ -29,7 +33,7 @@ from pydrake.systems.framework import EventStatus
 from drake_insert.cell.components import tolerance_m
 from drake_insert.cell.contact_observation import AveragedWrench, lever_arm_m
 from drake_insert.episode.run import BuildInsertionDiagram, EpisodeEnded, InsertionDiagram, MakeRecorder, ReportEpisode
-from drake_insert.gym.attempt import DEFAULT_MAX_OFFSET_M, _LoadScenario
+from drake_insert.gym.attempt import DEFAULT_MAX_OFFSET_M, _LoadScenario, _YawBound
 from drake_insert.gym.spaces import ActionSpace, CheckAction, FailureHistory, ObservationSpace
 from drake_insert.scenario import FAST_SCENARIO, Scenario
 from drake_insert.systems.mcap_logger import McapRecorder
@@ -37,8 +41,9 @@ from drake_insert.systems.pim.api import Proposal
 
 
 class _Mailbox:
-    """The agent's latest action, shared by every copy of the policy (the policy system
-    deep-copies its policy at each update)."""
+    """The agent's latest action (its pose (x, y) or (x, y, theta), and the give-up),
+    shared by every copy of the policy (the policy system deep-copies its policy at each
+    update)."""
 
     def __init__(self) -> None:
         self.action: tuple[np.ndarray, bool] | None = None
@@ -62,8 +67,9 @@ class _AgentPolicy:
     def propose(self) -> Proposal:
         action = self.mailbox.action if self.mailbox.action is not None else self.mailbox.last
         self.mailbox.last, self.mailbox.action = action, None
-        offset, give_up = action
-        return Proposal(xy_m=offset.copy(), success_probability=float("nan"), uninsertable=give_up)
+        pose, give_up = action
+        yaw = float(pose[2]) if len(pose) > 2 else 0.0
+        return Proposal(xy_m=pose[:2].copy(), success_probability=float("nan"), uninsertable=give_up, yaw_rad=yaw)
 
     def report_failure(self, xy_m: np.ndarray, wrench: AveragedWrench | None = None) -> None:
         pass
@@ -75,12 +81,19 @@ class InsertEnv(gymnasium.Env):
 
     metadata = {"render_modes": []}  # noqa: RUF012 (Gymnasium's convention)
 
-    def __init__(self, scenario: str | Path | Scenario = FAST_SCENARIO, overrides=(), max_offset_m: float = DEFAULT_MAX_OFFSET_M):
+    def __init__(
+        self,
+        scenario: str | Path | Scenario = FAST_SCENARIO,
+        overrides=(),
+        max_offset_m: float = DEFAULT_MAX_OFFSET_M,
+        max_yaw_rad: float | None = None,
+    ):
         self._scenario = _LoadScenario(scenario, tuple(overrides))
         self.max_attempts = self._scenario.sia.max_failures
         self.max_offset_m = max_offset_m
-        self.action_space = ActionSpace(max_offset_m)
-        self.observation_space = ObservationSpace(self.max_attempts, max_offset_m)
+        self.max_yaw_rad = _YawBound(self._scenario, max_yaw_rad)
+        self.action_space = ActionSpace(max_offset_m, self.max_yaw_rad)
+        self.observation_space = ObservationSpace(self.max_attempts, max_offset_m, self.max_yaw_rad)
         self._delta_m = tolerance_m(self._scenario.component, self._scenario.board)
         component = self._scenario.component
         self._lever_arm_m = lever_arm_m(component.pin_length_m, component.body_size_m[2])
@@ -126,7 +139,7 @@ class InsertEnv(gymnasium.Env):
 
         self._decision_pending = decision_pending
         self._simulator.set_monitor(monitor)
-        self._history = FailureHistory(self.max_attempts, self._delta_m, self._lever_arm_m)
+        self._history = FailureHistory(self.max_attempts, self._delta_m, self._lever_arm_m, yaw=self.max_yaw_rad > 0)
         self._started = False
         self._done = False
         self._wall_s = 0.0
@@ -138,8 +151,8 @@ class InsertEnv(gymnasium.Env):
     def step(self, action):
         if self._built is None or self._done:
             raise RuntimeError("step: the episode has ended; call reset() first")
-        offset, give_up = CheckAction(action, self.max_offset_m)
-        self._mailbox.action = (offset, give_up)
+        pose, give_up = CheckAction(action, self.max_offset_m, self.max_yaw_rad)
+        self._mailbox.action = (pose, give_up)
         start = time.perf_counter()
         if not self._started:
             self._started = True
@@ -151,10 +164,11 @@ class InsertEnv(gymnasium.Env):
         failures = self._built.sia.GetOutputPort("failed_attempt").Eval(self._built.sia.GetMyContextFromRoot(self._context))
         if self._decision_pending():
             wrench = failures.averaged_wrench()
+            xy, yaw = np.asarray(failures.xy_m, float), float(failures.yaw_rad)
             if wrench is None:
-                self._history.add(np.asarray(failures.xy_m, float))
+                self._history.add(xy, yaw_rad=yaw)
             else:  # the readings as PIM counts them (AveragedWrench.readings, the scenario's sensor)
-                self._history.add(np.asarray(failures.xy_m, float), wrench.wrench_G, wrench.readings(self._scenario.pim.contact))
+                self._history.add(xy, wrench.wrench_G, wrench.readings(self._scenario.pim.contact), yaw_rad=yaw)
             return self._observation(), 0.0, False, False, {"failures": failures.failures, "sim_time_s": self._context.get_time()}
         self._done = True
         result = ReportEpisode(self._scenario, self._built, self._context, self._wall_s)

@@ -292,3 +292,55 @@ def test_the_policy_system_passes_the_turned_pose_both_ways():
     diagram.get_input_port(0).FixValue(context, FailedAttempt(2, np.array([0.0, 2e-4])))
     simulator.AdvanceTo(0.04)
     assert reported == [[1e-4, 0.0, 0.003], [0.0, 2e-4]]
+
+
+def test_the_greedy_yaw_grid_is_the_posterior_at_every_grid_pose():
+    """GreedyReferencePolicy's 3-D grid (the (x, y) grid at each yaw, each sample tested only
+    within its yaw window) gives the posterior's P at every (x, y, theta) of the grid."""
+    from drake_insert.systems.pim.posterior import TolerancePosterior
+
+    c, b = Dip40()
+    config = PimConfig(sigma_x_m=1e-4, sigma_y_m=1e-4, sigma_yaw_rad=0.006, num_samples=400)
+    posterior = TolerancePosterior.FromConfig(config, c, b, DefectModel(p_bend=0.05))
+    rng = np.random.default_rng(4)
+    posterior.reset(rng)
+    posterior.condition(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.004]]), rng)
+    origin, spacing, shape = np.array([-0.3 * MM, -0.3 * MM]), 0.03 * MM, (21, 21)
+    yaws = np.linspace(-0.018, 0.018, 13)
+    grid = posterior.grid_success_probability_yaw(origin, spacing, shape, yaws)
+    i, j = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="ij")
+    for index, theta in enumerate(yaws):
+        poses = np.stack([origin[0] + i * spacing, origin[1] + j * spacing, np.full(shape, theta)], axis=-1)
+        want = posterior.success_probability(poses)
+        # The same samples fit, up to float32 rounding at a disc's edge (one sample in 400).
+        assert np.max(np.abs(grid[index] - want)) <= 1.0 / 400, theta
+    assert grid.max() > 0.05 and grid[:, 10, 10].max() > grid[0, 10, 10]  # the turned poses fit more samples
+    # The window of a straight-pin sample: 2 L sin(w / 2) = 2 delta for the corner pins
+    # L = 50.6 mm apart (6.7 mrad); a bent end pin widens it.
+    windows = posterior.yaw_windows_rad()
+    corner_m = math.hypot(48.26 * MM, 15.24 * MM)
+    assert np.min(windows) == pytest.approx(2 * math.asin(tolerance_m(c, b) / corner_m) + 1e-6, rel=1e-9)
+    assert np.max(windows) > np.min(windows)
+
+
+def test_greedy_in_x_y_theta_inserts_a_yaw_error_the_translation_grid_cannot():
+    """The constructed DIP-40 case above: the (x, y) dense grid never inserts it (no offset
+    fits), the (x, y, theta) grid (1000 samples, a coarse grid, for speed) does."""
+    from drake_insert.systems.pim.search import GreedyReferencePolicy
+
+    c, b = Dip40()
+    delta = tolerance_m(c, b)
+    task = Task(np.zeros((40, 2)), np.array([0.05 * MM, -0.03 * MM]), 0.012, c.nominal_pin_xy_m())
+    defects = DefectModel(p_bend=0.0)
+    flat = GreedyReferencePolicy(PimConfig(sigma_x_m=1e-4, sigma_y_m=1e-4), c, b, defects, num_samples=2000, grid_spacing_m=4e-5)
+    assert not RunTask(flat, task, delta, 20, 0).success
+    turning = GreedyReferencePolicy(
+        PimConfig(sigma_x_m=1e-4, sigma_y_m=1e-4, sigma_yaw_rad=0.006), c, b, defects, grid_spacing_m=4e-5, num_samples_yaw=1000
+    )
+    assert len(turning.grid_yaw_rad) == 2 * math.ceil(0.024 / (4e-5 / turning_r_max(c))) + 1
+    result = RunTask(turning, task, delta, 20, 0)
+    assert result.success and result.attempts <= 20, result
+
+
+def turning_r_max(c: ComponentSpec) -> float:
+    return float(np.max(np.linalg.norm(c.nominal_pin_xy_m(), axis=1)))

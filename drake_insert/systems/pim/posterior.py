@@ -295,25 +295,75 @@ class TolerancePosterior:
         n = len(self.board_error_m)
         if self.exhausted or n == 0:
             return counts.reshape(shape)
+        chunk = self._grid_chunk(spacing_m)
+        for start in range(0, n, chunk):
+            counts += self._grid_counts(self.tip_offsets_m[start : start + chunk], origin_m, spacing_m, shape)
+        return (counts / n).reshape(shape)
+
+    def grid_success_probability_yaw(
+        self, origin_m: np.ndarray, spacing_m: float, shape: tuple[int, int], yaw_rad: np.ndarray
+    ) -> np.ndarray:
+        """With yaw: P(success) (len(yaw_rad), *shape) at the poses (origin + (i, j) *
+        spacing, yaw_rad[l]). At a fixed theta a sample's tip offsets are
+        c_k(theta) = R(theta) s_k - h_k (pose (x, y, theta) puts tip k at (x, y) + c_k), so
+        each theta is the 2-D grid of those. A sample is tested only at the thetas within
+        its yaw window (yaw_windows_rad): at the others no pose fits it."""
+        yaw_rad = np.asarray(yaw_rad, float).reshape(-1)
+        counts = np.zeros((len(yaw_rad), shape[0] * shape[1]))
+        n = len(self.board_error_m)
+        if self.exhausted or n == 0:
+            return counts.reshape(len(yaw_rad), *shape)
+        packed = self.tip_offsets_m
+        pins, holes = packed[..., :2].astype(float), packed[..., 2:].astype(float)
+        phi, window = self.board_error_m[:, 2], self.yaw_windows_rad()
+        chunk = self._grid_chunk(spacing_m)
+        for i, theta in enumerate(yaw_rad):
+            near = np.flatnonzero(np.abs(theta - phi) <= window)
+            for start in range(0, len(near), chunk):
+                rows = near[start : start + chunk]
+                tips = (rotate_xy(pins[rows], theta) - holes[rows]).astype(packed.dtype)
+                counts[i] += self._grid_counts(tips, origin_m, spacing_m, shape)
+        return (counts / n).reshape(len(yaw_rad), *shape)
+
+    def yaw_windows_rad(self) -> np.ndarray:
+        """(N,) with yaw: a bound w_i on |theta - phi_i| of any pose that fits sample i. The
+        two nominal pins j, k farthest apart (L) must both fit, so
+        2 L sin(|theta - phi| / 2) <= delta_j + delta_k + |d_j - d_k| (plus 1e-6 rad for
+        the float32 samples)."""
+        p = np.asarray(self.model.nominal_pin_xy_m, float)
+        gap = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
+        j, k = np.unravel_index(int(np.argmax(gap)), gap.shape)
+        length = float(gap[j, k])
+        if length == 0.0:
+            return np.full(len(self.board_error_m), math.pi)
+        delta = np.sqrt(self.model.delta2_per_pin(len(p), np.dtype(np.float64)))
+        d = self.pin_offsets_m
+        slack = delta[j] + delta[k] + np.linalg.norm(d[:, j] - d[:, k], axis=-1)
+        return cast(np.ndarray, 2.0 * np.arcsin(np.minimum(1.0, slack / (2.0 * length))) + 1e-6)
+
+    def _grid_chunk(self, spacing_m: float) -> int:
+        """Samples per patch batch: keeps the (n, P, P) temporaries ~1 M elements."""
+        r = int(math.ceil(float(np.max(self.model.delta_m)) / spacing_m + 0.5))
+        return max(1, 2**20 // (2 * r + 1) ** 2)
+
+    def _grid_counts(self, tips: np.ndarray, origin_m: np.ndarray, spacing_m: float, shape: tuple[int, int]) -> np.ndarray:
+        """(shape[0] * shape[1],) how many of the samples with tip offsets `tips` (n, K, 2)
+        each grid point fits (grid_success_probability's patch test)."""
         r = int(math.ceil(float(np.max(self.model.delta_m)) / spacing_m + 0.5))
         steps = np.arange(-r, r + 1)
-        chunk = max(1, 2**20 // len(steps) ** 2)
-        for start in range(0, n, chunk):
-            tips = self.tip_offsets_m[start : start + chunk]
-            centre = np.rint((-tips[:, 0] - origin_m) / spacing_m).astype(int)  # (n, 2) grid index
-            # (n, P) grid x and y of the patch, computed like the poses the policy returns.
-            gx = (origin_m[0] + (centre[:, 0:1] + steps) * spacing_m).astype(tips.dtype)
-            gy = (origin_m[1] + (centre[:, 1:2] + steps) * spacing_m).astype(tips.dtype)
-            delta2 = self.model.delta2_per_pin(tips.shape[1], tips.dtype)
-            ok = np.ones((len(tips), len(steps), len(steps)), dtype=bool)
-            for k in range(tips.shape[1]):
-                dx, dy = gx + tips[:, k, 0:1], gy + tips[:, k, 1:2]
-                ok &= (dx * dx)[:, :, None] + (dy * dy)[:, None, :] <= delta2[k]
-            s, a, b = np.nonzero(ok)
-            ix, iy = centre[s, 0] + steps[a], centre[s, 1] + steps[b]
-            inside = (ix >= 0) & (ix < shape[0]) & (iy >= 0) & (iy < shape[1])
-            counts += np.bincount(ix[inside] * shape[1] + iy[inside], minlength=counts.size)
-        return (counts / n).reshape(shape)
+        centre = np.rint((-tips[:, 0] - origin_m) / spacing_m).astype(int)  # (n, 2) grid index
+        # (n, P) grid x and y of the patch, computed like the poses the policy returns.
+        gx = (origin_m[0] + (centre[:, 0:1] + steps) * spacing_m).astype(tips.dtype)
+        gy = (origin_m[1] + (centre[:, 1:2] + steps) * spacing_m).astype(tips.dtype)
+        delta2 = self.model.delta2_per_pin(tips.shape[1], tips.dtype)
+        ok = np.ones((len(tips), len(steps), len(steps)), dtype=bool)
+        for k in range(tips.shape[1]):
+            dx, dy = gx + tips[:, k, 0:1], gy + tips[:, k, 1:2]
+            ok &= (dx * dx)[:, :, None] + (dy * dy)[:, None, :] <= delta2[k]
+        s, a, b = np.nonzero(ok)
+        ix, iy = centre[s, 0] + steps[a], centre[s, 1] + steps[b]
+        inside = (ix >= 0) & (ix < shape[0]) & (iy >= 0) & (iy < shape[1])
+        return np.bincount(ix[inside] * shape[1] + iy[inside], minlength=shape[0] * shape[1]).astype(float)
 
     def _set_samples(self, board_error_m: np.ndarray, pin_offsets_m: np.ndarray) -> None:
         if not self.model.exchangeable:  # pins with their own delta (or turned) keep their order, all of them

@@ -233,7 +233,12 @@ class GreedyReferencePolicy(_PosteriorPolicy):
     """The quality reference: maximizes the same posterior as PIM, with many more samples,
     over a dense grid of spacing grid_spacing_m covering ±(4 sigma + rho_max) about the
     nominal pose. Slow. Among grid points tied at the maximum it takes the one nearest to
-    their mean, i.e. near the middle of the best plateau rather than on its edge."""
+    their mean, i.e. near the middle of the best plateau rather than on its edge.
+
+    With yaw (pim.sigma_yaw_rad > 0) the grid is 3-D: that (x, y) grid at each of the yaws
+    spaced yaw_spacing_rad apart over ±(4 sigma_yaw) (default: the turn that moves the
+    farthest pin by grid_spacing_m, so the grid is as fine at the pins as in (x, y)),
+    with num_samples_yaw samples (its cost grows with the yaws each sample fits at)."""
 
     def __init__(
         self,
@@ -243,17 +248,34 @@ class GreedyReferencePolicy(_PosteriorPolicy):
         defects: DefectModel,
         num_samples: int = 20000,
         grid_spacing_m: float = 2e-5,
+        num_samples_yaw: int = 5000,
+        yaw_spacing_rad: float | None = None,
     ):
-        if config.sigma_yaw_rad > 0:
-            raise ValueError("policy greedy: its dense grid is over (x, y); expected pim.sigma_yaw_rad = 0")
-        ref_config = dataclasses.replace(config, num_samples=num_samples)
+        yaw = config.sigma_yaw_rad > 0
+        ref_config = dataclasses.replace(config, num_samples=num_samples_yaw if yaw else num_samples)
         half_width_m = 4.0 * config.sigma_xy_m + defects.rho_max_m + grid_spacing_m
         self.grid_spacing_m = grid_spacing_m
         self.grid_shape = cast(tuple[int, int], tuple(int(v) for v in 2 * np.ceil(half_width_m / grid_spacing_m) + 1))
         self.grid_origin_m = -0.5 * (np.array(self.grid_shape) - 1) * grid_spacing_m
+        self.grid_yaw_rad = np.zeros(0)
+        if yaw:
+            if yaw_spacing_rad is None:
+                r_max = float(np.max(np.linalg.norm(component.nominal_pin_xy_m(), axis=1), initial=0.0))
+                yaw_spacing_rad = grid_spacing_m / max(r_max, grid_spacing_m)
+            half = int(math.ceil(4.0 * config.sigma_yaw_rad / yaw_spacing_rad))
+            self.grid_yaw_rad = np.arange(-half, half + 1) * yaw_spacing_rad
         super().__init__(ref_config, TolerancePosterior.FromConfig(ref_config, component, board, defects))
 
     def _maximize(self) -> tuple[np.ndarray, float]:
+        if len(self.grid_yaw_rad):
+            p = self.posterior.grid_success_probability_yaw(
+                self.grid_origin_m, self.grid_spacing_m, self.grid_shape, self.grid_yaw_rad
+            )
+            best = np.argwhere(p == p.max())  # (yaw, i, j) indices
+            middle = best[np.argmin(np.sum((best - best.mean(axis=0)) ** 2, axis=1))]
+            xy = self.grid_origin_m + middle[1:] * self.grid_spacing_m
+            pose = np.append(xy, self.grid_yaw_rad[middle[0]])
+            return pose, float(self.posterior.success_probability(pose))
         p = self.posterior.grid_success_probability(self.grid_origin_m, self.grid_spacing_m, self.grid_shape)
         best = np.argwhere(p == p.max())
         middle = best[np.argmin(np.sum((best - best.mean(axis=0)) ** 2, axis=1))]

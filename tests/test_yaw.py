@@ -344,3 +344,60 @@ def test_greedy_in_x_y_theta_inserts_a_yaw_error_the_translation_grid_cannot():
 
 def turning_r_max(c: ComponentSpec) -> float:
     return float(np.max(np.linalg.norm(c.nominal_pin_xy_m(), axis=1)))
+
+
+def _EndsBentLikeATurn(c: ComponentSpec, alpha_rad: float) -> np.ndarray:
+    """Pin offsets of a DIP-40 whose two opposite corner pins are bent as a turn by alpha
+    about S's origin would move them (d_k = alpha J p_k, 0.25 mm at 10 mrad), the others
+    straight."""
+    p = c.nominal_pin_xy_m()
+    far = np.argsort(-np.linalg.norm(p, axis=1))[:1]
+    opposite = int(np.argmin(np.linalg.norm(p + p[far[0]], axis=1)))
+    d = np.zeros((40, 2))
+    for k in (int(far[0]), opposite):
+        d[k] = alpha_rad * np.array([-p[k, 1], p[k, 0]])
+    return d
+
+
+def test_the_turn_aware_insertable_class_counts_bends_that_a_turn_fits():
+    """contact.InsertableMaskWithYaw: bends that mimic a turn (the corner pins 0.25 mm each
+    way, 0.51 mm apart > 2 delta) fit no translation (InsertableMask: not insertable) but
+    fit turned by half that turn; on random DIP-40 bends (p_bend 1/8) it is the task
+    simulator's turn test, sample by sample."""
+    from drake_insert.systems.pim.contact import InsertableMask, InsertableMaskWithYaw
+
+    c, b = Dip40()
+    delta = tolerance_m(c, b)
+    p = c.nominal_pin_xy_m()
+    d = _EndsBentLikeATurn(c, 0.01)
+    task = Task(d, np.zeros(2), 0.0, p)
+    assert not InsertableMask(d[None], delta)[0] and not task.insertable(delta)
+    assert task.feasible(np.array([0.0, 0.0, -0.005]), delta) and task.insertable(delta, turn=True)
+    assert InsertableMaskWithYaw(d[None], delta, p)[0]
+    draws = DefectModel(p_bend=0.125).sample_pin_offsets_m(40, np.random.default_rng(2), size=150)
+    want = np.array([Task(x, np.zeros(2), 0.0, p).insertable(delta, turn=True) for x in draws])
+    got = InsertableMaskWithYaw(draws, delta, p)
+    assert np.array_equal(got, want)
+    assert np.sum(want & ~InsertableMask(draws, delta)) >= 10  # many fit only turned
+
+
+def test_contact_pim_with_yaw_classes_its_samples_by_the_turn_test():
+    """The contact posterior with yaw: its class prior pi_N is the share of prior bends no
+    (x, y, theta) fits, and every sample's class after a reset and a failure is the turn
+    test's (the non-insertable ones drawn unpermuted from that bank)."""
+    from drake_insert.cell.contact_observation import ContactModelConfig
+    from drake_insert.systems.pim.contact import ContactPosterior, InsertableMask, InsertableMaskWithYaw
+
+    c, b = Dip40()
+    defects = DefectModel(p_bend=0.06)
+    config = PimConfig(sigma_x_m=1e-4, sigma_y_m=1e-4, sigma_yaw_rad=0.0084, num_samples=200, feedback="contact")
+    post = ContactPosterior.FromContactConfig(config, ContactModelConfig(), c, b, defects, 0.2, prior_draws=2000)
+    draws = defects.sample_pin_offsets_m(40, np.random.default_rng(12345), size=2000)
+    by_turn = InsertableMaskWithYaw(draws, tolerance_m(c, b), c.nominal_pin_xy_m())
+    assert math.exp(post.log_prior_uninsertable) == pytest.approx(np.mean(~by_turn))
+    assert np.mean(~by_turn) < np.mean(~InsertableMask(draws, tolerance_m(c, b))) - 0.02  # the turn fits > 2 % more
+    rng = np.random.default_rng(0)
+    post.reset(rng)
+    post.condition(np.array([[0.0, 0.0, 0.0]]), rng)
+    assert np.array_equal(post.all_insertable, InsertableMaskWithYaw(post.all_d, tolerance_m(c, b), c.nominal_pin_xy_m()))
+    assert 0 < np.sum(~post.all_insertable) < len(post.all_insertable)

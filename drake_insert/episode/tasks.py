@@ -79,8 +79,9 @@ class Task:
     def insertable(self, delta_m: float | np.ndarray, turn: bool = False) -> bool:
         """Whether some offset inserts: the discs of radius delta_k about minus the tip
         errors at the nominal pose have a common point. turn: some offset and yaw
-        (is_insertable_with_yaw); without a board yaw error it is the translation test."""
-        if self.board_yaw_rad == 0.0:
+        (is_insertable_with_yaw; bends can fit turned with no board yaw error too); without
+        the pin positions it is the translation test."""
+        if self.board_yaw_rad == 0.0 and not (turn and self.nominal_pin_xy_m is not None):
             return is_insertable(self.pin_offsets_m - self.board_error_m, delta_m)
         if turn:
             assert self.nominal_pin_xy_m is not None

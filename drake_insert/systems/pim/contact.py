@@ -19,9 +19,11 @@ insertable) over the insertable samples, exactly as PimPolicy does over its samp
 
 With yaw (pim.sigma_yaw_rad > 0) the samples are (e, phi, d) and the poses (x, y, theta),
 as in posterior.py; a failure's likelihood uses the turned pins and holes. The class is
-still InsertableMask(d): at theta = phi the tip errors are R(phi) d_k - e, so a sample
-whose discs about d_k intersect is insertable. One that fits only at some other turn
-counts as non-insertable, which makes P(insertable) conservative.
+InsertableMaskWithYaw(d): some (x, y, theta) fits. At theta = phi the tip errors are
+R(phi) d_k - e, so a sample whose discs about d_k intersect (InsertableMask) is
+insertable; the others are tested at the other turns (a pattern of bends can mimic a
+turn: on DIP-40 tasks with p_bend 0.027, 2.1 % of the turn-insertable ones fit only so,
+docs/PARTS.md).
 """
 
 import dataclasses
@@ -31,7 +33,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_insert.cell.components import BoardSpec, ComponentSpec, DefectModel, UniformTolerance, rotate_xy
+from drake_insert.cell.components import (
+    BoardSpec,
+    ComponentSpec,
+    DefectModel,
+    UniformTolerance,
+    is_insertable_with_yaw,
+    rotate_xy,
+)
 from drake_insert.cell.contact_observation import (
     AcceptObservation,
     AveragedWrench,
@@ -107,6 +116,141 @@ def _AtLeastTwo(rows: np.ndarray) -> np.ndarray:
 
 INSERTABLE_MASK_CHUNK_POINTS = 4_000_000  # candidate-pin distances per vectorized chunk
 INSERTABLE_MASK_MERGE_POINTS = 100_000  # below this (samples x points³), one group for all
+
+
+def InsertableMaskWithYaw(
+    pin_offsets_m: np.ndarray,
+    delta_m: float | np.ndarray,
+    nominal_pin_xy_m: np.ndarray,
+    resolution_m: float = 1e-7,
+) -> np.ndarray:
+    """(N,) whether some pose (x, y, theta) fits every pin of each sample (N, K, 2) of pin
+    offsets d, the socket free to turn (a model with yaw): InsertableMask (a fit at
+    theta = phi, where the tip errors are R(phi) d_k - e), and for the samples it calls
+    non-insertable the turn test of components.is_insertable_with_yaw (the board error
+    drops out: at theta = phi + alpha the tip errors are R(phi)(R(alpha)(p_k + d_k) - p_k)
+    - e up to a translation), the same window, Lipschitz bisection and resolution,
+    vectorized over the samples (_FitsAtSomeTurn)."""
+    d = np.asarray(pin_offsets_m, float)
+    out = InsertableMask(d, delta_m)
+    rest = np.flatnonzero(~out)
+    if len(rest) == 0 or d.shape[1] < 2:
+        return out
+    p = np.asarray(nominal_pin_xy_m, float)[: d.shape[1]]
+    uniform = UniformTolerance(delta_m)
+    if uniform is None:  # per-pin tolerances (parts of a few pins): the reference test per sample
+        zero = np.zeros(2)
+        out[rest] = [is_insertable_with_yaw(p, d[i], zero, 0.0, delta_m, resolution_m) for i in rest]
+        return out
+    out[rest] = _FitsAtSomeTurn(d[rest], float(uniform), p, resolution_m)
+    return out
+
+
+def _FitsAtSomeTurn(d: np.ndarray, delta_m: float, p: np.ndarray, resolution_m: float) -> np.ndarray:
+    """(n,) for samples (n, K, 2) and one delta: some alpha within the yaw window
+    (components.yaw_window_rad) at which the points q_k = R(alpha)(p_k + d_k) - p_k fit in
+    a circle of radius delta. f(alpha), the radius of their smallest enclosing circle,
+    is r_s-Lipschitz (r_s = max |p_k + d_k|): intervals of half-width h about alpha with
+    f - r_s h > delta are excluded, the others halved (all samples' intervals at once)
+    until one fits or each is excluded or narrower than resolution_m of pin motion. Only
+    the bent pins and the straight pins on the hull of the straight ones matter (the
+    straight q_k are a linear image of their p_k, and the farthest point of a convex hull
+    from any centre is a vertex)."""
+    n = len(d)
+    out = np.zeros(n, dtype=bool)
+    bent = np.any(d != 0.0, axis=-1)
+    # Each sample's relevant pins; the samples with as many of them together.
+    hulls: dict[bytes, np.ndarray] = {}  # per set of straight pins (few distinct ones)
+    rows = []
+    for b in bent:
+        key = np.packbits(b).tobytes()
+        if key not in hulls:
+            hulls[key] = _HullPins(p, np.flatnonzero(~b))
+        rows.append(np.concatenate([np.flatnonzero(b), hulls[key]]))
+    sizes = np.array([len(r) for r in rows])
+    r_s_all = np.max(np.linalg.norm(p[None] + d, axis=-1), axis=1)
+    # components.yaw_window_rad per sample: the two pins farthest apart (L) must both fit.
+    gaps = np.linalg.norm(p[:, None] - p[None], axis=-1)
+    j, k = np.unravel_index(int(np.argmax(gaps)), gaps.shape)
+    slack_jk = 2.0 * delta_m + np.linalg.norm(d[:, j] - d[:, k], axis=-1)
+    windows = 2.0 * np.arcsin(np.minimum(1.0, slack_jk / (2.0 * float(gaps[j, k]))))
+    for m in np.unique(sizes):
+        group = np.flatnonzero(sizes == m)
+        pins = np.array([rows[i] for i in group])
+        s = np.take_along_axis(p[None] + d[group], pins[..., None], axis=1)  # (g, m, 2) p_k + d_k
+        base = p[pins]  # (g, m, 2) p_k
+        r_s = r_s_all[group]
+        sample, alpha, half = np.arange(len(group)), np.zeros(len(group)), windows[group]
+        while len(sample):
+            q = rotate_xy(s[sample], alpha[:, None]) - base[sample]
+            slack = delta_m + r_s[sample] * half
+            # Half the diameter bounds the enclosing radius from below: most intervals are
+            # excluded by it, and the exact radius is computed for the rest.
+            lower = 0.5 * np.max(np.linalg.norm(q[:, :, None] - q[:, None], axis=-1), axis=(1, 2))
+            f = np.full(len(sample), np.inf)
+            near = np.flatnonzero(lower <= slack)
+            f[near] = _EnclosingRadii(q[near])
+            fits = f <= delta_m + 1e-15
+            found = group[sample[fits]]
+            out[found] = True
+            keep = ~np.isin(sample, sample[fits]) & (f <= slack) & (r_s[sample] * half >= resolution_m)
+            sample, alpha, half = sample[keep], alpha[keep], half[keep]
+            sample = np.concatenate([sample, sample])
+            alpha = np.concatenate([alpha - 0.5 * half, alpha + 0.5 * half])
+            half = np.concatenate([half, half]) * 0.5
+    return out
+
+
+def _HullPins(p: np.ndarray, pins: np.ndarray) -> np.ndarray:
+    """The pins among `pins` at the vertices of their positions' convex hull (all of them
+    when fewer than four or collinear: then the two extremes of the line suffice, but
+    all are kept)."""
+    if len(pins) <= 3:
+        return pins
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return pins[ConvexHull(p[pins]).vertices]
+    except QhullError:  # collinear: the two pins farthest apart span the segment
+        gap = np.linalg.norm(p[pins][:, None] - p[pins][None], axis=-1)
+        i, j = np.unravel_index(int(np.argmax(gap)), gap.shape)
+        return pins[[i, j]]
+
+
+def _EnclosingRadii(points: np.ndarray, chunk_elements: int = 2_000_000) -> np.ndarray:
+    """(n,) the radius of the smallest circle enclosing each set of points (n, m, 2): the
+    smallest of the circles on each pair (diameter) and triple (circumcircle) of its points
+    that covers them all (components.smallest_enclosing_radius_hull, vectorized)."""
+    n, m = points.shape[:2]
+    if m == 1:
+        return np.zeros(n)
+    i, j = np.triu_indices(m, 1)
+    triples = np.array([(a, b, c) for a in range(m) for b in range(a + 1, m) for c in range(b + 1, m)], dtype=int)
+    out = np.empty(n)
+    candidates = len(i) + len(triples)
+    step = max(1, chunk_elements // (candidates * m))
+    for start in range(0, n, step):
+        q = points[start : start + step]
+        centres = [0.5 * (q[:, i] + q[:, j])]
+        radii = [0.5 * np.linalg.norm(q[:, i] - q[:, j], axis=-1)]
+        if len(triples):
+            a, b, c = q[:, triples[:, 0]], q[:, triples[:, 1]], q[:, triples[:, 2]]
+            det = 2.0 * (
+                a[..., 0] * (b[..., 1] - c[..., 1]) + b[..., 0] * (c[..., 1] - a[..., 1]) + c[..., 0] * (a[..., 1] - b[..., 1])
+            )
+            a2, b2, c2 = (np.sum(v * v, axis=-1) for v in (a, b, c))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ux = (a2 * (b[..., 1] - c[..., 1]) + b2 * (c[..., 1] - a[..., 1]) + c2 * (a[..., 1] - b[..., 1])) / det
+                uy = (a2 * (c[..., 0] - b[..., 0]) + b2 * (a[..., 0] - c[..., 0]) + c2 * (b[..., 0] - a[..., 0])) / det
+            centre = np.stack([ux, uy], axis=-1)
+            radius = np.where(np.abs(det) > 1e-30, np.linalg.norm(a - centre, axis=-1), np.inf)
+            centres.append(np.where(np.isfinite(radius)[..., None], centre, 0.0))
+            radii.append(radius)
+        centre_all, radius_all = np.concatenate(centres, axis=1), np.concatenate(radii, axis=1)  # (c, C, 2), (c, C)
+        dist = np.linalg.norm(q[:, None, :, :] - centre_all[:, :, None, :], axis=-1)  # (c, C, m)
+        covers = np.all(dist <= radius_all[..., None] * (1 + 1e-9) + 1e-15, axis=-1)
+        out[start : start + step] = np.min(np.where(covers, radius_all, np.inf), axis=1)
+    return out
 
 
 def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -> np.ndarray:
@@ -222,15 +366,21 @@ def ClassPrior(
     delta_m: float | tuple[float, ...],
     bendable: tuple[bool, ...] | None,
     prior_draws: int,
+    nominal_pin_xy_m: tuple[tuple[float, float], ...] | None = None,
 ) -> tuple[float, np.ndarray]:
     """(pi_N, the non-insertable draws (M, K, 2), read-only) from prior_draws defect draws of
     a fixed stream, with delta or per-pin delta_k and pegs (bendable False) never bent:
     deterministic, so it is memoized (the same part in a learning loop or an episode series
-    costs it once per process; a 40-pin part takes seconds)."""
+    costs it once per process; a 40-pin part takes seconds). nominal_pin_xy_m (a model with
+    yaw): insertable when some turn fits too (InsertableMaskWithYaw)."""
     d = DefectModel(p_bend, rho_max_m).sample_pin_offsets_m(num_pins, np.random.default_rng(12345), size=prior_draws)
     if bendable is not None:
         d = d * np.asarray(bendable, float)[:, None]
-    ins = InsertableMask(d, np.asarray(delta_m, float) if isinstance(delta_m, tuple) else delta_m)
+    delta = np.asarray(delta_m, float) if isinstance(delta_m, tuple) else delta_m
+    if nominal_pin_xy_m is None:
+        ins = InsertableMask(d, delta)
+    else:
+        ins = InsertableMaskWithYaw(d, delta, np.asarray(nominal_pin_xy_m, float))
     bank = d[~ins]
     bank.flags.writeable = False
     return 1.0 - float(np.mean(ins)), bank
@@ -309,6 +459,7 @@ class ContactPosterior(TolerancePosterior):
             float(delta[0]) if len(delta) == 1 or np.all(delta == delta[0]) else tuple(float(x) for x in delta),
             bendable,
             prior_draws,
+            tuple(map(tuple, component.nominal_pin_xy_m().tolist())) if base.model.yaw else None,
         )
         post.min_move_sweeps = int(config.contact_min_move_sweeps)
         post.log_prior_uninsertable = math.log(p_un) if p_un > 0 else -math.inf
@@ -326,6 +477,13 @@ class ContactPosterior(TolerancePosterior):
     def _delta_m(self) -> float | np.ndarray:
         """The tolerance of the insertability test: one, or (K,) per pin."""
         return self.model.delta_m
+
+    def _insertable_mask(self, d: np.ndarray) -> np.ndarray:
+        """The class of samples (N, K, 2): InsertableMask, or with yaw InsertableMaskWithYaw
+        (the socket may turn: a sample that fits only at another turn is insertable)."""
+        if self.model.yaw:
+            return InsertableMaskWithYaw(d, self._delta_m, self.nominal_pin_xy_m)
+        return InsertableMask(d, self._delta_m)
 
     def _exchange_groups(self) -> list[np.ndarray]:
         """The pins that the prior and insertability treat alike (bendable, one delta_k):
@@ -365,7 +523,7 @@ class ContactPosterior(TolerancePosterior):
             batch = min(budget, max(256, 2 * (n - have)))
             budget -= batch
             e, d = self.model.sample(batch, rng)
-            ok = np.flatnonzero(InsertableMask(d, self._delta_m))[: n - have]
+            ok = np.flatnonzero(self._insertable_mask(d))[: n - have]
             es.append(e[ok])
             ds.append(d[ok])
             have += len(ok)
@@ -378,6 +536,9 @@ class ContactPosterior(TolerancePosterior):
         if len(bank) == 0 or n <= 0:
             return np.zeros((0, self.model.pose_dim)), np.zeros((0, self.model.num_pins, 2))
         d = bank[rng.integers(len(bank), size=n)].copy()
+        if self.model.yaw:  # a turn fits a pattern of bends: permuted or turned bends may fit
+            e = self.model.sample_board_error(n, rng)
+            return np.column_stack([e, rng.standard_normal(n) * self.model.sigma_yaw_rad]), d
         for group in self._exchange_groups():
             shuffled = group[np.argsort(rng.random((n, len(group))), axis=1)]
             d[:, group] = d[np.arange(n)[:, None], shuffled]
@@ -548,7 +709,7 @@ class ContactPosterior(TolerancePosterior):
                 tilt_old = np.where(cls, tilt_ins, tilt_non)  # self._log_tilt(cls)
                 idx = np.flatnonzero(~safe & np.isfinite(lik_new) & (log_u < log_ratio + (tilt_best - tilt_old)))
                 cls_new = cls.copy()
-                cls_new[idx] = InsertableMask(d_new[idx], delta)
+                cls_new[idx] = self._insertable_mask(d_new[idx])
                 log_ratio = log_ratio + np.where(cls_new, tilt_ins, tilt_non) - tilt_old
                 accept = (log_u < log_ratio) & np.isfinite(lik_new) & np.isfinite(log_ratio)
                 tested = safe.copy()

@@ -122,7 +122,7 @@ def InsertableMaskWithYaw(
     pin_offsets_m: np.ndarray,
     delta_m: float | np.ndarray,
     nominal_pin_xy_m: np.ndarray,
-    resolution_m: float = 1e-7,
+    resolution_m: float = 1e-6,
 ) -> np.ndarray:
     """(N,) whether some pose (x, y, theta) fits every pin of each sample (N, K, 2) of pin
     offsets d, the socket free to turn (a model with yaw): InsertableMask (a fit at
@@ -158,6 +158,19 @@ def _FitsAtSomeTurn(d: np.ndarray, delta_m: float, p: np.ndarray, resolution_m: 
     from any centre is a vertex)."""
     n = len(d)
     out = np.zeros(n, dtype=bool)
+    # The distance between two tips does not turn: when it differs from their holes' by
+    # more than 2 delta no pose fits (most non-insertable bends), so only the rest is searched.
+    gaps_p = np.linalg.norm(p[:, None] - p[None], axis=-1)
+    possible = np.ones(n, dtype=bool)
+    step = max(1, 1_000_000 // (len(p) ** 2))
+    for start in range(0, n, step):
+        s_k = p[None] + d[start : start + step]
+        gaps_s = np.linalg.norm(s_k[:, :, None] - s_k[:, None], axis=-1)
+        possible[start : start + step] = ~np.any(np.abs(gaps_s - gaps_p) > 2.0 * delta_m, axis=(1, 2))
+    search = np.flatnonzero(possible)
+    if len(search) == 0:
+        return out
+    d = d[search]
     bent = np.any(d != 0.0, axis=-1)
     # Each sample's relevant pins; the samples with as many of them together.
     hulls: dict[bytes, np.ndarray] = {}  # per set of straight pins (few distinct ones)
@@ -168,12 +181,16 @@ def _FitsAtSomeTurn(d: np.ndarray, delta_m: float, p: np.ndarray, resolution_m: 
             hulls[key] = _HullPins(p, np.flatnonzero(~b))
         rows.append(np.concatenate([np.flatnonzero(b), hulls[key]]))
     sizes = np.array([len(r) for r in rows])
+    if len(rows) < 1000:  # few samples: one batch, padded with each sample's first pin (a repeated point changes no circle)
+        rows = [np.concatenate([r, np.full(sizes.max() - len(r), r[0])]) for r in rows]
+        sizes = np.full(len(rows), sizes.max())
     r_s_all = np.max(np.linalg.norm(p[None] + d, axis=-1), axis=1)
     # components.yaw_window_rad per sample: the two pins farthest apart (L) must both fit.
     gaps = np.linalg.norm(p[:, None] - p[None], axis=-1)
     j, k = np.unravel_index(int(np.argmax(gaps)), gaps.shape)
     slack_jk = 2.0 * delta_m + np.linalg.norm(d[:, j] - d[:, k], axis=-1)
     windows = 2.0 * np.arcsin(np.minimum(1.0, slack_jk / (2.0 * float(gaps[j, k]))))
+    fitted = np.zeros(len(d), dtype=bool)
     for m in np.unique(sizes):
         group = np.flatnonzero(sizes == m)
         pins = np.array([rows[i] for i in group])
@@ -192,12 +209,13 @@ def _FitsAtSomeTurn(d: np.ndarray, delta_m: float, p: np.ndarray, resolution_m: 
             f[near] = _EnclosingRadii(q[near])
             fits = f <= delta_m + 1e-15
             found = group[sample[fits]]
-            out[found] = True
-            keep = ~np.isin(sample, sample[fits]) & (f <= slack) & (r_s[sample] * half >= resolution_m)
+            fitted[found] = True
+            keep = ~fitted[group[sample]] & (f <= slack) & (r_s[sample] * half >= resolution_m)
             sample, alpha, half = sample[keep], alpha[keep], half[keep]
             sample = np.concatenate([sample, sample])
             alpha = np.concatenate([alpha - 0.5 * half, alpha + 0.5 * half])
             half = np.concatenate([half, half]) * 0.5
+    out[search] = fitted
     return out
 
 
@@ -210,7 +228,8 @@ def _HullPins(p: np.ndarray, pins: np.ndarray) -> np.ndarray:
     from scipy.spatial import ConvexHull, QhullError
 
     try:
-        return pins[ConvexHull(p[pins]).vertices]
+        vertices: np.ndarray = pins[ConvexHull(p[pins]).vertices]
+        return vertices
     except QhullError:  # collinear: the two pins farthest apart span the segment
         gap = np.linalg.norm(p[pins][:, None] - p[pins][None], axis=-1)
         i, j = np.unravel_index(int(np.argmax(gap)), gap.shape)

@@ -257,7 +257,7 @@ class GreedyReferencePolicy(_PosteriorPolicy):
         self.grid_spacing_m = grid_spacing_m
         self.grid_shape = cast(tuple[int, int], tuple(int(v) for v in 2 * np.ceil(half_width_m / grid_spacing_m) + 1))
         self.grid_origin_m = -0.5 * (np.array(self.grid_shape) - 1) * grid_spacing_m
-        self.grid_yaw_rad = np.zeros(0)
+        self.grid_yaw_rad: np.ndarray = np.zeros(0)
         if yaw:
             if yaw_spacing_rad is None:
                 r_max = float(np.max(np.linalg.norm(component.nominal_pin_xy_m(), axis=1), initial=0.0))

@@ -109,6 +109,13 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np
     return out
 
 
+def _Norm2(v: np.ndarray) -> np.ndarray:
+    """(...) |v| of vectors (..., 2): np.linalg.norm(v, axis=-1) to the last bit, in fewer calls."""
+    x, y = v[..., 0], v[..., 1]
+    norm: np.ndarray = np.sqrt(x * x + y * y)
+    return norm
+
+
 def _AtLeastTwo(rows: np.ndarray) -> np.ndarray:
     """rows, with its one row twice when there is only one (see ContactPosterior._log_lik)."""
     return np.repeat(rows, 2) if len(rows) == 1 else rows
@@ -405,6 +412,19 @@ def ClassPrior(
     return 1.0 - float(np.mean(ins)), bank
 
 
+@dataclass(frozen=True)
+class _CopTerms:
+    """A history's CoP observations as its likelihood needs them: the failures with one
+    (None: none), whether every failure has one, the CoPs (F', 1, 2), their noise² + model
+    error² (F', 1) and the footprint of the outlier density."""
+
+    seen: list[int] | None
+    all_seen: bool
+    cop: np.ndarray
+    base_var: np.ndarray
+    footprint_area_m2: float
+
+
 @dataclass
 class ContactPosterior(TolerancePosterior):
     """TolerancePosterior whose samples are conditioned on contact observations too, and
@@ -631,6 +651,7 @@ class ContactPosterior(TolerancePosterior):
         if n == 0:
             return
         guide = self._guide_pins()
+        terms = self._cop_terms(self.observations)  # the history's constants, once for all sweeps
         rows = np.arange(n)
         defects = self.model.defects
         rho_max = defects.rho_max_m
@@ -640,6 +661,9 @@ class ContactPosterior(TolerancePosterior):
         can_guide = guide is not None and 0.0 < defects.p_bend < 1.0
         delta = self._delta_m
         delta_s = float(np.min(np.atleast_1d(delta)))  # the step scale: the tightest tolerance
+        exchangeable = self.model.exchangeable
+        log_density = self.model.board_error_log_density
+        dims = e.shape[1]
         e_step = np.broadcast_to(np.asarray(self.move_step_m, float), (e.shape[1],))
         fine = [np.concatenate([f * delta_s * self._e_axes, f * e_step[2:]]) for f in (0.25, 0.0625)]
         e_scales = np.array([e_step, *fine])  # (3, dims of e)
@@ -647,25 +671,32 @@ class ContactPosterior(TolerancePosterior):
         num_kinds = 6 if can_guide else 5
         tilt_ins, tilt_non = (float(t) for t in self._log_tilt(np.array([True, False])))
         tilt_best = max(tilt_ins, tilt_non)
+        # Which pins of each sample are bent, carried from sweep to sweep (updated where a
+        # move is accepted) instead of recomputed from d.
+        bent_old = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)  # (n, k)
         with np.errstate(divide="ignore", invalid="ignore"):  # ratios of proposals outside the prior: -inf
             for sweep in range(self.num_move_sweeps if sweeps is None else sweeps):
                 if distinct is not None and sweep >= self.min_move_sweeps and np.mean(distinct) >= 0.9:
                     break
                 kind = rng.integers(num_kinds, size=n)
+                is_walk, is_redraw = kind == 0, kind == 1
                 e_new, d_new = e.copy(), d.copy()
                 log_q = np.zeros(n)
-                bent_old = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)  # (n, k)
                 # 0: walk on e (with yaw, e is (n, 3): the turn walks at its own scales).
-                walk = np.flatnonzero(kind == 0)
-                e_new[walk] += rng.standard_normal((len(walk), e.shape[1])) * e_scales[rng.integers(3, size=len(walk))]
+                walk = np.flatnonzero(is_walk)
+                e_new[walk] += rng.standard_normal((len(walk), dims)) * e_scales[rng.integers(3, size=len(walk))]
                 # 1, 2: redraws from the prior.
                 which = bendable_pins[rng.integers(len(bendable_pins), size=n)]
-                redraw = np.flatnonzero(kind == 1)
+                redraw = np.flatnonzero(is_redraw)
                 d_new[redraw, which[redraw]] = defects.sample_pin_offsets_m(1, rng, size=len(redraw))[:, 0]
-                rebend = np.flatnonzero((kind == 2) & bent_old[rows, which])
+                bent_which = bent_old[rows, which]
+                is_rebend = kind == 2
+                rebend = np.flatnonzero(is_rebend & bent_which)
                 rho = rng.uniform(0.0, rho_max, len(rebend))
                 angle = rng.uniform(0.0, 2.0 * np.pi, len(rebend))
-                d_new[rebend, which[rebend]] = np.stack([rho * np.cos(angle), rho * np.sin(angle)], axis=-1)
+                if len(rebend):
+                    d_new[rebend, which[rebend], 0] = rho * np.cos(angle)
+                    d_new[rebend, which[rebend], 1] = rho * np.sin(angle)
                 # 3: walk on one bent pin, chosen uniformly among the sample's bent pins (their
                 # number does not change, so the choice is symmetric).
                 nb = bent_old.sum(axis=1)
@@ -675,43 +706,48 @@ class ContactPosterior(TolerancePosterior):
                     pin = np.argmax(np.cumsum(bent_old[local], axis=1) > rank[:, None], axis=1)
                     step = d_scales[rng.integers(2, size=len(local))][:, None]
                     d_new[local, pin] += rng.standard_normal((len(local), 2)) * step
-                    rho_old = np.linalg.norm(d[local, pin], axis=-1)
-                    rho_new = np.linalg.norm(d_new[local, pin], axis=-1)
+                    rho_old = _Norm2(d[local, pin])
+                    rho_new = _Norm2(d_new[local, pin])
                     log_q[local] = np.where(rho_new <= rho_max, np.log(rho_old) - np.log(rho_new), -np.inf)
                 # 4: e and the bent pins shifted by one step.
-                shift = np.flatnonzero(kind == 4)
+                is_shift = kind == 4
+                shift = np.flatnonzero(is_shift)
                 if len(shift):
                     step_xy = rng.standard_normal((len(shift), 2)) * e_scales[1 + rng.integers(2, size=len(shift)), :2]
                     e_new[shift, :2] += step_xy
-                    d_new[shift] += step_xy[:, None, :] * bent_old[shift][..., None]
-                    rho_old = np.where(bent_old[shift], np.linalg.norm(d[shift], axis=-1), 1.0)
-                    rho_new = np.where(bent_old[shift], np.linalg.norm(d_new[shift], axis=-1), 1.0)
+                    bent_shift = bent_old[shift]
+                    d_new[shift] += step_xy[:, None, :] * bent_shift[..., None]
+                    rho_old = np.where(bent_shift, _Norm2(d[shift]), 1.0)
+                    rho_new = np.where(bent_shift, _Norm2(d_new[shift]), 1.0)
                     log_q[shift] = np.where(
                         np.all(rho_new <= rho_max, axis=1), np.sum(np.log(rho_old) - np.log(rho_new), axis=1), -np.inf
                     )
-                moved_e = np.flatnonzero((kind == 0) | (kind == 4))
-                log_density = self.model.board_error_log_density
-                log_q[moved_e] += log_density(e_new[moved_e]) - log_density(e[moved_e])
+                moved_e = np.flatnonzero(is_walk | is_shift)
+                if len(moved_e):
+                    log_q[moved_e] += log_density(e_new[moved_e]) - log_density(e[moved_e])
                 # 5: guided independence proposal.
-                guided = np.flatnonzero(kind == 5)
-                if len(guided) and guide is not None:
-                    e_new[guided], d_new[guided] = self._guided(len(guided), guide, rng)
-                    log_q[guided] = self._log_guide_ratio(d[guided], guide) - self._log_guide_ratio(d_new[guided], guide)
+                if guide is not None:
+                    guided = np.flatnonzero(kind == 5)
+                    if len(guided):
+                        e_new[guided], d_new[guided] = self._guided(len(guided), guide, rng)
+                        log_q[guided] = self._log_guide_ratio(d[guided], guide) - self._log_guide_ratio(d_new[guided], guide)
                 # The new class. Straightening a pin while another stays straight only removes a
                 # point from the set {0} + {d_k} (an insertable sample stays so); bending a
                 # straight pin while another stays straight only adds one (a non-insertable
                 # sample stays so); the walk on e leaves d as it is.
                 straight_new = (d_new[..., 0] == 0.0) & (d_new[..., 1] == 0.0)
-                straight_old = ~bent_old
-                safe = np.where(
-                    cls,
-                    straight_new[rows, which] & (straight_new.sum(axis=1) >= 2),
-                    straight_old[rows, which] & (straight_old.sum(axis=1) >= 2),
-                )
-                # (Per-pin tolerances or pegs: a straight pin is not like every other; only the
-                # walk on e is known to keep the class.)
                 finite_q = np.isfinite(log_q)
-                safe = ((safe & ((kind == 1) | (kind == 2)) & self.model.exchangeable) | (kind == 0)) & finite_q
+                if exchangeable:
+                    safe = np.where(
+                        cls,
+                        straight_new[rows, which] & (straight_new.sum(axis=1) >= 2),
+                        ~bent_which & (nb <= k - 2),
+                    )
+                    safe = ((safe & (is_redraw | is_rebend)) | is_walk) & finite_q
+                else:
+                    # (Per-pin tolerances or pegs: a straight pin is not like every other; only
+                    # the walk on e is known to keep the class.)
+                    safe = is_walk & finite_q
                 # The history's likelihood only where the proposal moved the sample and its
                 # ratio is finite: an unmoved sample keeps its log-likelihood, which is bit for bit
                 # what the history's would give (a failure's terms add in order either way), and a
@@ -720,7 +756,7 @@ class ContactPosterior(TolerancePosterior):
                 lik_new = np.where(finite_q, lik, -np.inf)
                 if len(moved):
                     rows_eval = _AtLeastTwo(moved)
-                    lik_new[rows_eval] = self._history_log_lik(e_new[rows_eval], d_new[rows_eval])
+                    lik_new[rows_eval] = self._history_log_lik(e_new[rows_eval], d_new[rows_eval], terms)
                 log_u = np.log(rng.random(n))
                 log_ratio = lik_new - lik + log_q
                 # The class (an enclosing-circle test) only where the move could be accepted
@@ -728,7 +764,8 @@ class ContactPosterior(TolerancePosterior):
                 tilt_old = np.where(cls, tilt_ins, tilt_non)  # self._log_tilt(cls)
                 idx = np.flatnonzero(~safe & np.isfinite(lik_new) & (log_u < log_ratio + (tilt_best - tilt_old)))
                 cls_new = cls.copy()
-                cls_new[idx] = self._insertable_mask(d_new[idx])
+                if len(idx):
+                    cls_new[idx] = self._insertable_mask(d_new[idx])
                 log_ratio = log_ratio + np.where(cls_new, tilt_ins, tilt_non) - tilt_old
                 accept = (log_u < log_ratio) & np.isfinite(lik_new) & np.isfinite(log_ratio)
                 tested = safe.copy()
@@ -738,6 +775,7 @@ class ContactPosterior(TolerancePosterior):
                 d = np.where(accept[:, None, None], d_new, d)
                 lik = np.where(accept, lik_new, lik)
                 cls = np.where(accept, cls_new, cls)
+                bent_old = np.where(accept[:, None], ~straight_new, bent_old)
                 if distinct is not None:
                     distinct = distinct | accept
         self.all_e, self.all_d, self.all_log_lik, self.all_insertable = e, d, lik, cls
@@ -770,11 +808,17 @@ class ContactPosterior(TolerancePosterior):
         return log_r
 
     def _log_lik(
-        self, e: np.ndarray, d: np.ndarray, failed_xy_m: np.ndarray, observations: list[ContactObservation | None]
+        self,
+        e: np.ndarray,
+        d: np.ndarray,
+        failed_xy_m: np.ndarray,
+        observations: list[ContactObservation | None],
+        terms: _CopTerms | None = None,
     ) -> np.ndarray:
         """(N,) sum over failures of log p(failure, observation | e, d): -inf where a failed
         pose is feasible, plus the CoP log-density where there is an observation. All
-        failures at once on (F, N, K) arrays."""
+        failures at once on (F, N, K) arrays. `terms`: the observations' constants
+        (_cop_terms(observations)), when the caller evaluates the same history many times."""
         if len(failed_xy_m) == 0:
             return np.zeros(len(e))
         if self.model.yaw:  # tip k at (x, y) + R(theta)(p_k + d_k) against its hole e + R(phi) p_k
@@ -789,19 +833,18 @@ class ContactPosterior(TolerancePosterior):
         touching = dx_x * dx_x + dx_y * dx_y > self.model.delta_m * self.model.delta_m
         explained = touching.any(axis=2).all(axis=0)
         out = np.where(explained, 0.0, -np.inf)
-        seen = [i for i, obs in enumerate(observations) if obs is not None]
-        seen_obs = [obs for obs in observations if obs is not None]
-        if seen and explained.any():
+        if terms is None:
+            terms = self._cop_terms(observations)
+        if terms.seen is not None and explained.any():
             # The CoP's density only where every failure is explained (elsewhere the sum is
             # -inf whatever it adds), on at least two rows: numpy's reductions over one row
             # take another path, whose last bits differ from the population's.
             rows = _AtLeastTwo(np.flatnonzero(explained))
             pin_xy_S = self.nominal_pin_xy_m + d[rows]  # (R, K, 2)
-            loaded = FirstContacts(touching[seen][:, rows], self.tip_height_m)
+            seen_touching = touching if terms.all_seen else touching[terms.seen]
+            loaded = FirstContacts(seen_touching[:, rows], self.tip_height_m)
             mean, spread = PredictedCop(pin_xy_S[None], loaded, self.contact)  # (F', R, 2), (F', R)
-            cop = np.array([obs.cop_xy_m for obs in seen_obs])[:, None, :]
-            base_var = np.array([self._base_var(obs) for obs in seen_obs])[:, None]
-            ll = CopLogDensity(cop, base_var, mean, spread, self.contact, self.footprint_area_m2)
+            ll = CopLogDensity(terms.cop, terms.base_var, mean, spread, self.contact, terms.footprint_area_m2)
             total = ll[0]
             for term in ll[1:]:  # in failure order, as the sum over the population's axis 0
                 total = total + term
@@ -812,8 +855,18 @@ class ContactPosterior(TolerancePosterior):
         noise = CopNoiseStd_m(self.contact, obs.normal_force_N, obs.samples, self.lever_arm)
         return noise**2 + self.contact.model_error_m**2
 
-    def _history_log_lik(self, e: np.ndarray, d: np.ndarray) -> np.ndarray:
-        return self._log_lik(e, d, self.failed_xy_m, self.observations)
+    def _history_log_lik(self, e: np.ndarray, d: np.ndarray, terms: _CopTerms | None = None) -> np.ndarray:
+        return self._log_lik(e, d, self.failed_xy_m, self.observations, terms)
+
+    def _cop_terms(self, observations: list[ContactObservation | None]) -> _CopTerms:
+        """The constants of the CoP terms of a history's likelihood."""
+        seen = [i for i, obs in enumerate(observations) if obs is not None]
+        if not seen:
+            return _CopTerms(None, False, np.zeros((0, 1, 2)), np.zeros((0, 1)), self.footprint_area_m2)
+        seen_obs = [observations[i] for i in seen]
+        cop = np.array([obs.cop_xy_m for obs in seen_obs])[:, None, :]
+        base_var = np.array([self._base_var(obs) for obs in seen_obs])[:, None]
+        return _CopTerms(seen, len(seen) == len(observations), cop, base_var, self.footprint_area_m2)
 
     def _guide_pins(self) -> np.ndarray | None:
         """(K,) probabilities of the pins a guided move bends: by the distance of their

@@ -416,16 +416,13 @@ def ClassPrior(
 class _CopTerms:
     """A history's CoP observations as its likelihood needs them: the failures with one
     (None: none), whether every failure has one, the CoPs (F', 1, 2), their noise² + model
-    error² (F', 1), the footprint of the outlier density, and an upper bound of the
-    history's log-likelihood (each CoP density at its peak, every failure explained), a
-    little above it so that rounding never puts the likelihood over it."""
+    error² (F', 1) and the footprint of the outlier density."""
 
     seen: list[int] | None
     all_seen: bool
     cop: np.ndarray
     base_var: np.ndarray
     footprint_area_m2: float
-    log_lik_bound: float = 0.0
 
 
 @dataclass
@@ -754,20 +751,15 @@ class ContactPosterior(TolerancePosterior):
                 # The history's likelihood only where the proposal moved the sample and its
                 # ratio is finite: an unmoved sample keeps its log-likelihood, which is bit for bit
                 # what the history's would give (a failure's terms add in order either way), and a
-                # proposal outside the prior is rejected whatever its likelihood. Nor where even
-                # the likelihood's upper bound (every CoP predicted exactly, with no spread)
-                # cannot make the move accepted: the uniform is drawn first (no other draw
-                # depends on the likelihood), and such a move is rejected whatever its likelihood.
-                log_u = np.log(rng.random(n))
-                tilt_old = np.where(cls, tilt_ins, tilt_non)  # self._log_tilt(cls)
-                changed = finite_q & (np.any(e_new != e, axis=1) | np.any((d_new != d).reshape(n, -1), axis=1))
-                hopeless = changed & (log_u >= terms.log_lik_bound - lik + log_q + (tilt_best - tilt_old))
-                moved = np.flatnonzero(changed & ~hopeless)
-                lik_new = np.where(finite_q & ~hopeless, lik, -np.inf)
+                # proposal outside the prior is rejected whatever its likelihood.
+                moved = np.flatnonzero(finite_q & (np.any(e_new != e, axis=1) | np.any((d_new != d).reshape(n, -1), axis=1)))
+                lik_new = np.where(finite_q, lik, -np.inf)
                 if len(moved):
                     rows_eval = _AtLeastTwo(moved)
                     lik_new[rows_eval] = self._history_log_lik(e_new[rows_eval], d_new[rows_eval], terms)
+                log_u = np.log(rng.random(n))
                 log_ratio = lik_new - lik + log_q
+                tilt_old = np.where(cls, tilt_ins, tilt_non)  # self._log_tilt(cls)
                 # The class (an enclosing-circle test) only where the move could be accepted
                 # with the more favourable of the two classes.
                 idx = np.flatnonzero(~safe & np.isfinite(lik_new) & (log_u < log_ratio + (tilt_best - tilt_old)))
@@ -874,15 +866,7 @@ class ContactPosterior(TolerancePosterior):
         seen_obs = [observations[i] for i in seen]
         cop = np.array([obs.cop_xy_m for obs in seen_obs])[:, None, :]
         base_var = np.array([self._base_var(obs) for obs in seen_obs])[:, None]
-        area = self.footprint_area_m2
-        # CopLogDensity's largest value per failure: d2 = 0, the variance at its floor.
-        eps = self.contact.outlier_probability
-        log_out = math.log(eps / area) if eps > 0 else -math.inf
-        log_in = math.log1p(-eps) if eps < 1 else -math.inf
-        peaks = [float(np.logaddexp(log_in - math.log(2.0 * math.pi * max(float(v), 1e-16)), log_out)) for v in base_var[:, 0]]
-        bound = sum(peaks)
-        bound += 1e-9 * (1.0 + abs(bound))
-        return _CopTerms(seen, len(seen) == len(observations), cop, base_var, area, bound)
+        return _CopTerms(seen, len(seen) == len(observations), cop, base_var, self.footprint_area_m2)
 
     def _guide_pins(self) -> np.ndarray | None:
         """(K,) probabilities of the pins a guided move bends: by the distance of their

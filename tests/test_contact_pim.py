@@ -23,7 +23,7 @@ from drake_insert.cell.contact_observation import (
 from drake_insert.episode.tasks import RunTask, SampleTasks, Task, TaskWrenchModel
 from drake_insert.scenario import LoadScenario
 from drake_insert.systems.pim.config import PAPER_LEARNED_PIM
-from drake_insert.systems.pim.contact import ContactPimPolicy, InsertableMask
+from drake_insert.systems.pim.contact import ContactPimPolicy, InsertableMask, _Norm2
 from drake_insert.systems.pim.factory import MakePolicy
 from drake_insert.systems.pim.search import PimPolicy
 
@@ -295,6 +295,27 @@ def test_the_sweeps_likelihood_shortcuts_are_exact(scenario):
     for size in (1, 2, 17):
         rows = np.random.default_rng(size).choice(len(post.all_e), size=size, replace=False)
         assert np.array_equal(post._history_log_lik(post.all_e[rows], post.all_d[rows]), full[rows])
+
+
+def test_the_kernels_cached_terms_and_norms_are_exact(scenario):
+    """The kernel's shortcuts: the CoP constants computed once per kernel call give, bit for
+    bit, the likelihood computed from the observations (with every failure observed and
+    with a pass/fail one among them), and _Norm2 is np.linalg.norm over the last axis."""
+    policy = _contact_pim(scenario, **PAPER_LEARNED_PIM)
+    task = SampleTasks(scenario, 1, 4)[0]
+    delta = tolerance_m(scenario.component, scenario.board)
+    wrench = TaskWrenchModel.FromComponent(scenario.pim.contact, scenario.component, delta)
+    rng = np.random.default_rng([4, 2])
+    post = policy.posterior
+    for xy, observed in ((np.array([0.25, 0.0]) * MM, True), (np.array([0.0, -0.3]) * MM, False)):
+        policy.report_failure(xy, wrench.wrench(task, xy, rng) if observed else None)
+        policy.propose()
+        terms = post._cop_terms(post.observations)
+        assert terms.all_seen == observed and len(post.all_e) > 100
+        assert np.array_equal(post._history_log_lik(post.all_e, post.all_d, terms), post._history_log_lik(post.all_e, post.all_d))
+    v = np.random.default_rng(3).standard_normal((500, 8, 2)) * 1e-4
+    v[::7, 2] = 0.0
+    assert np.array_equal(_Norm2(v), np.linalg.norm(v, axis=-1))
 
 
 def test_feedback_and_contact_fields_are_checked_with_their_names():

@@ -863,7 +863,7 @@ class ContactPosterior(TolerancePosterior):
         seen = [i for i, obs in enumerate(observations) if obs is not None]
         if not seen:
             return _CopTerms(None, False, np.zeros((0, 1, 2)), np.zeros((0, 1)), self.footprint_area_m2)
-        seen_obs = [observations[i] for i in seen]
+        seen_obs = [obs for obs in observations if obs is not None]
         cop = np.array([obs.cop_xy_m for obs in seen_obs])[:, None, :]
         base_var = np.array([self._base_var(obs) for obs in seen_obs])[:, None]
         return _CopTerms(seen, len(seen) == len(observations), cop, base_var, self.footprint_area_m2)

@@ -226,6 +226,36 @@ def test_non_insertable_sockets_are_all_given_up_with_contact_feedback(scenario)
     assert np.mean(attempts) <= 12.5, attempts
 
 
+@pytest.mark.parametrize("balance", [True, False])
+def test_the_sampled_bayes_factor_matches_the_exact_one_on_a_known_case(scenario, balance):
+    """Pass/fail failures on a grid of 29 poses 0.1 mm apart within 0.3 mm of the nominal
+    pose: a non-insertable socket fails at every pose, so the exact Bayes factor is
+    P(every pose fails | insertable), here 0.031 (200 000 prior draws, +-2 %). The
+    population's estimate, geometric mean over 6 seeds, is within 25 % of it, with the
+    fixed tilt (the default) and with the classes balanced as the failures come."""
+    c, delta, _L, _P = _setup(scenario)
+    g = np.arange(-3, 4) * 0.1 * MM
+    poses = np.array([[x, y] for x in g for y in g if x * x + y * y <= (0.3 * MM) ** 2 + 1e-15])
+    rng = np.random.default_rng(0)
+    d = scenario.defects.sample_pin_offsets_m(c.num_pins, rng, size=200_000)
+    e = rng.standard_normal((len(d), 2)) * scenario.pim.sigma_xy_m
+    ins = InsertableMask(d, delta)
+    fails = np.ones(len(d), bool)
+    for x in poses:
+        fails &= np.any(np.sum((x + d - e[:, None, :]) ** 2, axis=-1) > delta**2, axis=1)
+    exact = float(np.mean(fails[ins]))
+    assert np.all(fails[~ins]) and 0.02 < exact < 0.045, exact
+    estimates = []
+    for seed in range(6):
+        pim = _contact_pim(scenario, balance_classes=balance)
+        pim.reset(seed)
+        pim.posterior.condition_contact(poses, [None] * len(poses), pim.rng)
+        estimates.append(pim.posterior.insertable_bayes_factor)
+        if balance:  # the tilt followed B down: both classes hold a large share
+            assert 0.25 < np.mean(pim.posterior.all_insertable) < 0.75, np.mean(pim.posterior.all_insertable)
+    assert math.exp(np.mean(np.log(estimates))) == pytest.approx(exact, rel=0.25), (estimates, exact)
+
+
 @pytest.mark.slow  # 600 geometric tasks, ~50 s
 def test_give_up_is_tolerance_free(scenario):
     """Scaling delta, Sigma, the camera and rho_max together by 1.5 leaves the false give-up

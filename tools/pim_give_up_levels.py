@@ -3,12 +3,14 @@ records its give-up statistic at every proposal; with a level L it would have gi
 its first proposal with the statistic < L, and everything before that is the same (the
 check comes before any random draw of the proposal), so every level is evaluated exactly.
 
---feedback contact (default): contact PIM's P(insertable) against
-pim.give_up_insertable_probability. --feedback binary: pass/fail PIM's estimated success
+--feedback contact (default): contact PIM's Bayes factor for "insertable" against
+pim.give_up_bayes_factor (--statistic bayes_factor, the default), or its P(insertable)
+against pim.give_up_insertable_probability (--statistic p_insertable); the sweeps that
+confirm a give-up run only at a give-up, so they are not in the swept levels. --feedback binary: pass/fail PIM's estimated success
 probability of its proposal against pim.uninsertable_probability_threshold.
 
     .venv/bin/python tools/pim_give_up_levels.py [--tasks 500] [--seed 11] [--pool 5000] [--set KEY=VALUE ...]
-        [--feedback contact|binary] [--json docs/figures/pim_give_up_levels.json]
+        [--feedback contact|binary] [--statistic bayes_factor|p_insertable] [--json docs/figures/pim_give_up_levels.json]
 """
 
 import argparse
@@ -27,6 +29,7 @@ from drake_insert.systems.pim.search import PimPolicy
 
 LEVELS = {
     "contact": (0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5),  # P(insertable)
+    "bayes_factor": (0.002, 0.005, 0.01, 0.02, 0.05, 0.1),  # contact PIM's Bayes factor
     "binary": (0.03, 0.035, 0.04, 0.05, 0.08, 0.1),  # P(success) of the proposal
 }
 
@@ -35,8 +38,8 @@ def Trajectories(
     scenario, num_tasks: int, seed: int, max_trials: int = 20, pool: int = 0, feedback: str = "contact"
 ) -> list[dict]:
     """Per task: insertable, the give-up statistic at each proposal (key p_insertable:
-    P(insertable) for contact PIM, the proposal's P(success) for pass/fail PIM), and the
-    attempt that inserted (0: none)."""
+    P(insertable) for contact PIM, the proposal's P(success) for pass/fail PIM; key
+    bayes_factor: contact PIM's Bayes factor), and the attempt that inserted (0: none)."""
     delta = tolerance_m(scenario.component, scenario.board)
     if feedback == "contact":
         config = dataclasses.replace(
@@ -61,26 +64,31 @@ def Trajectories(
         task_seed = int(np.random.SeedSequence([seed, i]).generate_state(1)[0])  # as pim-bench
         pim.reset(task_seed)
         rng = np.random.default_rng([task_seed, 1])
-        p_ins, inserted = [], 0
+        p_ins, bayes, inserted = [], [], 0
         for attempt in range(1, max_trials + 1):
             proposal = pim.propose()
             statistic = proposal.insertable_probability if model is not None else proposal.success_probability
             p_ins.append(float(statistic))
+            if model is not None:
+                bayes.append(float(pim.posterior.insertable_bayes_factor))
             if proposal.uninsertable:  # nothing explains the history
                 break
             if task.feasible(proposal.xy_m, delta):
                 inserted = attempt
                 break
             pim.report_failure(proposal.xy_m, model.wrench(task, proposal.xy_m, rng) if model is not None else None)
-        out.append({"insertable": bool(task.insertable(delta)), "p_insertable": p_ins, "inserted_at": inserted})
+        row = {"insertable": bool(task.insertable(delta)), "p_insertable": p_ins, "inserted_at": inserted}
+        if model is not None:
+            row["bayes_factor"] = bayes
+        out.append(row)
     return out
 
 
-def AtLevel(rows: list[dict], level: float, max_trials: int = 20) -> dict:
+def AtLevel(rows: list[dict], level: float, max_trials: int = 20, key: str = "p_insertable") -> dict:
     ins = np.array([r["insertable"] for r in rows])
     success, gave_up, attempts = [], [], []
     for r in rows:
-        first = next((k for k, p in enumerate(r["p_insertable"]) if not p >= level), None)  # 0-based proposal
+        first = next((k for k, p in enumerate(r[key]) if not p >= level), None)  # 0-based proposal
         done = r["inserted_at"] if r["inserted_at"] else max_trials + 1
         if first is not None and first + 1 <= min(done, max_trials):
             success.append(False), gave_up.append(True), attempts.append(first)
@@ -113,6 +121,7 @@ def main() -> None:
         help="sample this many tasks; keep the first --tasks insertable ones and every non-insertable one",
     )
     parser.add_argument("--feedback", choices=["contact", "binary"], default="contact")
+    parser.add_argument("--statistic", choices=["bayes_factor", "p_insertable"], default="bayes_factor")
     parser.add_argument("--json", metavar="OUT.json")
     args = parser.parse_args()
     if args.tasks < 1:
@@ -120,7 +129,9 @@ def main() -> None:
         sys.exit(2)
     scenario = LoadScenario(args.scenario, args.set)
     rows = Trajectories(scenario, args.tasks, args.seed, pool=args.pool, feedback=args.feedback)
-    table = [AtLevel(rows, level) for level in LEVELS[args.feedback]]
+    key = args.statistic if args.feedback == "contact" else "p_insertable"
+    levels = LEVELS["bayes_factor" if key == "bayes_factor" else args.feedback]
+    table = [AtLevel(rows, level, key=key) for level in levels]
     print("| level | success % | attempts (success) | capped | false give-up % | non-ins. given up % | attempts to give up |")
     print("|---|---|---|---|---|---|---|")
     for t in table:
@@ -136,6 +147,7 @@ def main() -> None:
             "seed": args.seed,
             "set": args.set,
             "feedback": args.feedback,
+            "statistic": key,
             "levels": table,
             "trajectories": rows,
         }

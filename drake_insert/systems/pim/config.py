@@ -62,6 +62,13 @@ class PimConfig:
     # any failure (their prior share is 2-3 % in the paper regime; importance weights undo
     # the tilt), so that they stay represented; num_samples are insertable ones.
     uninsertable_sample_fraction: float = 0.2
+    # contact: after each failure, lower that share towards B / (1 + B) (B the Bayes factor
+    # below) so that both classes keep about half the samples once the history speaks
+    # against insertability: B is then a ratio of two large counts, not of a few
+    # insertable samples to hundreds. Off by default: it leaves the false give-ups where
+    # they are (docs/PIM.md, "Give-up": the error is not the count of a few insertable
+    # samples but the population's lost modes).
+    balance_classes: bool = False
     # contact: MCMC sweeps over the resampled population after each failure.
     contact_move_sweeps: int = 8
     # contact: ... of which at least these many; the rest stop once 90 % of the samples are

@@ -238,7 +238,14 @@ class ContactPosterior(TolerancePosterior):
     nominal_pin_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     lever_arm: float = 0.107
     tip_height_m: np.ndarray | None = None  # (K,) L_max - L_k: which touching tips bear the load
-    uninsertable_fraction: float = 0.2  # f: the tilted prior's non-insertable mass
+    uninsertable_fraction: float = 0.2  # f: the tilted prior's non-insertable mass (now)
+    # f at reset; with balance_classes, each failure lowers f towards B / (1 + B) (never
+    # above this, never below min_uninsertable_fraction), so that once the history speaks
+    # against insertability both classes keep about half the samples and B is estimated
+    # from hundreds of insertable samples, not the few a fixed f leaves.
+    base_uninsertable_fraction: float = 0.2
+    balance_classes: bool = False
+    min_uninsertable_fraction: float = 1e-4
     min_move_sweeps: int = 4  # sweeps after each failure before the kernel may stop early
     # Non-insertable pin offsets (M, K, 2) from the prior draws that estimated pi_N; each
     # reset draws its non-insertable samples from them, every one with its pins permuted
@@ -294,6 +301,8 @@ class ContactPosterior(TolerancePosterior):
         post.log_prior_uninsertable = math.log(p_un) if p_un > 0 else -math.inf
         post.log_prior_insertable = math.log1p(-p_un) if p_un < 1 else -math.inf
         post.uninsertable_fraction = float(uninsertable_fraction) if 0.0 < p_un < 1.0 else float(p_un >= 1.0)
+        post.base_uninsertable_fraction = post.uninsertable_fraction
+        post.balance_classes = bool(config.balance_classes)
         return post
 
     @property
@@ -329,6 +338,7 @@ class ContactPosterior(TolerancePosterior):
     def reset(self, rng: np.random.Generator) -> None:
         self.failed_xy_m = np.zeros((0, self.model.pose_dim))
         self.observations, self.rejected = [], []
+        self.uninsertable_fraction = self.base_uninsertable_fraction
         total = round(self.num_samples / max(1e-9, 1.0 - self.uninsertable_fraction))
         n_non = total - self.num_samples if self.uninsertable_fraction < 1 else total
         e_i, d_i = self._draw_insertable(total - n_non, rng)
@@ -390,6 +400,7 @@ class ContactPosterior(TolerancePosterior):
                 continue
             w = np.exp(inc - top)
             n = len(w)
+            w = w * self._rebalance(w)
             cum = np.cumsum(w / w.sum())
             pick = np.minimum(np.searchsorted(cum, (rng.random() + np.arange(n)) / n), n - 1)
             self.all_e, self.all_d = self.all_e[pick], self.all_d[pick]
@@ -398,6 +409,25 @@ class ContactPosterior(TolerancePosterior):
             first[1:] = pick[1:] != pick[:-1]  # systematic resampling: duplicates are adjacent
             self._move(rng, distinct=first)
         self._publish()
+
+    def _rebalance(self, w: np.ndarray) -> np.ndarray | float:
+        """With balance_classes: sets f for the next target from the Bayes factor that the
+        reweighted population w (N,) estimates, f = B / (1 + B) within
+        [min_uninsertable_fraction, base_uninsertable_fraction] (the tilted odds I : N
+        are B (1 - f) / f, so about 1 : 1), and returns each sample's factor q'_c / q_c
+        that moves the weights to the new tilt (1 if f is unchanged)."""
+        if not self.balance_classes or not 0.0 < self.uninsertable_fraction < 1.0:
+            return 1.0
+        w_ins = float(np.sum(w[self.all_insertable]))
+        w_non = float(np.sum(w)) - w_ins
+        if w_ins <= 0.0 or w_non <= 0.0:
+            return 1.0
+        f = self.uninsertable_fraction
+        bf = w_ins / w_non * f / (1.0 - f)
+        f_new = min(self.base_uninsertable_fraction, max(self.min_uninsertable_fraction, bf / (1.0 + bf)))
+        self.uninsertable_fraction = f_new
+        factor: np.ndarray = np.where(self.all_insertable, (1.0 - f_new) / (1.0 - f), f_new / f)
+        return factor
 
     def condition(self, failed_xy_m: np.ndarray, rng: np.random.Generator) -> None:
         """Pass/fail failures only (no wrench)."""
@@ -741,6 +771,7 @@ class ContactPimPolicy(PimPolicy):
                 keep = self.rng.choice(len(fresh.all_e), size=min(len(fresh.all_e), len(post.all_e)), replace=False)
                 post.all_e, post.all_d = fresh.all_e[keep], fresh.all_d[keep]
                 post.all_log_lik, post.all_insertable = fresh.all_log_lik[keep], fresh.all_insertable[keep]
+                post.uninsertable_fraction = fresh.uninsertable_fraction
                 post._publish()
         p_ins = post.insertable_probability
         if self._gives_up():

@@ -71,8 +71,7 @@ def Audit(scenario, num_tasks: int, seed: int, big: int, reps: int) -> list[dict
         )
         print(
             f"task {i}: {'insertable' if rows[-1]['insertable'] else 'non-insertable'}, given up after "
-            f"{result.attempts}, B {rows[-1]['bayes_factor']:.4f}, fresh ({big} samples) "
-            + ", ".join(f"{b:.4f}" for b in fresh),
+            f"{result.attempts}, B {rows[-1]['bayes_factor']:.4f}, fresh ({big} samples) " + ", ".join(f"{b:.4f}" for b in fresh),
             flush=True,
         )
     return rows
@@ -121,7 +120,14 @@ def main() -> None:
         return
     rows = Audit(scenario, args.tasks, args.seed, args.big, args.reps)
     if args.json:
-        out = {"part": args.part or "", "tasks": args.tasks, "seed": args.seed, "big": args.big, "set": args.set, "give_ups": rows}
+        out = {
+            "part": args.part or "",
+            "tasks": args.tasks,
+            "seed": args.seed,
+            "big": args.big,
+            "set": args.set,
+            "give_ups": rows,
+        }
         WriteAtomically(args.json, (json.dumps(out) + "\n").encode())
 
 

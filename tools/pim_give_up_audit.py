@@ -51,6 +51,9 @@ def Audit(scenario, num_tasks: int, seed: int, big: int, reps: int) -> list[dict
         if not result.gave_up:
             continue
         post = pim.posterior
+        # The true hypothesis's history log-likelihood against the population's (-inf: a
+        # failure or observation rules the truth out, a model mismatch).
+        truth = float(post._log_lik(task.board_error_m[None], task.pin_offsets_m[None], post.failed_xy_m, post.observations)[0])
         fresh = []
         for rep in range(reps):
             rng = np.random.default_rng([seed, i, rep])
@@ -67,11 +70,15 @@ def Audit(scenario, num_tasks: int, seed: int, big: int, reps: int) -> list[dict
                 "bayes_factor": float(post.insertable_bayes_factor),
                 "last_bayes_factor_and_insertable_share": trajectory[-4:],
                 "fresh_bayes_factor": fresh,
+                "truth_log_lik": truth,
+                "population_log_lik_median_max": [float(np.median(post.all_log_lik)), float(np.max(post.all_log_lik))],
             }
         )
         print(
             f"task {i}: {'insertable' if rows[-1]['insertable'] else 'non-insertable'}, given up after "
-            f"{result.attempts}, B {rows[-1]['bayes_factor']:.4f}, fresh ({big} samples) " + ", ".join(f"{b:.4f}" for b in fresh),
+            f"{result.attempts}, B {rows[-1]['bayes_factor']:.4f}, fresh ({big} samples) "
+            + ", ".join(f"{b:.4f}" for b in fresh)
+            + f"; truth log-lik {truth:.1f} (population median {np.median(post.all_log_lik):.1f})",
             flush=True,
         )
     return rows

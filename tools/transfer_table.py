@@ -14,7 +14,11 @@ from drake_insert.cell.parts import PartNames
 
 SETS = ("default", "transferred", "family", "finetuned")
 LABEL = {"default": "default", "transferred": "transferred", "family": "family-learned", "finetuned": "fine-tuned"}
-DEFAULT_PIM_BENCH = "parts_pim_bench_contact.json"  # Table I defaults, 300 tasks per part (docs/PARTS.md)
+# `pim-bench --part all` runs (300 tasks per part), which take precedence over one part's run.
+ALL_PARTS_PIM_BENCH = {
+    "default": "parts_pim_bench_contact_bf0005.json",  # Table I defaults (docs/PARTS.md)
+    "transferred": "transfer_pim_bench_transferred_all300.json",
+}
 
 
 def _read(path: Path) -> dict | None:
@@ -23,11 +27,11 @@ def _read(path: Path) -> dict | None:
 
 def PimBenchRow(figures: Path, name: str, which: str) -> dict | None:
     """The pim policy's metrics of a part under a parameter set, with the task count."""
+    if which in ALL_PARTS_PIM_BENCH and (data := _read(figures / ALL_PARTS_PIM_BENCH[which])) and name in data["parts"]:
+        return dict(data["parts"][name]["pim"], tasks=data["tasks"])
     data = _read(figures / f"transfer_pim_bench_{which}_{name}.json")
     if data is not None:
         return dict(data["policies"]["pim"], tasks=data["tasks"])
-    if which == "default" and (data := _read(figures / DEFAULT_PIM_BENCH)) and name in data["parts"]:
-        return dict(data["parts"][name]["pim"], tasks=data["tasks"])
     return None
 
 

@@ -18,6 +18,7 @@ LABEL = {"default": "default", "transferred": "transferred", "family": "family-l
 ALL_PARTS_PIM_BENCH = {
     "default": "parts_pim_bench_contact_bf0005.json",  # Table I defaults (docs/PARTS.md)
     "transferred": "transfer_pim_bench_transferred_all300.json",
+    "family": "transfer_pim_bench_family12x8_all300.json",  # the 12 x 8 `pim` phase's set
 }
 
 

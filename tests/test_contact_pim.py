@@ -303,15 +303,20 @@ def test_binary_feedback_is_todays_pim(scenario):
     np.testing.assert_array_equal(binary.propose().xy_m, today.propose().xy_m)
 
 
+def _learned_pim_task_and_wrench(scenario):
+    """Contact PIM at the paper's learned search, one paper-cell task and its wrench model."""
+    policy = _contact_pim(scenario, **PAPER_LEARNED_PIM)
+    delta = tolerance_m(scenario.component, scenario.board)
+    wrench = TaskWrenchModel.FromComponent(scenario.pim.contact, scenario.component, delta)
+    return policy, SampleTasks(scenario, 1, 4)[0], wrench
+
+
 def test_the_sweeps_likelihood_shortcuts_are_exact(scenario):
     """What lets a sweep evaluate the likelihood only for the samples it moved: each
     sample's stored log-likelihood is, bit for bit, the whole history's for its (e, d) after
     conditioning on contact failures and their moves, and the likelihood of any subset of
     samples (one included) is the population's for those samples."""
-    policy = _contact_pim(scenario, **PAPER_LEARNED_PIM)
-    task = SampleTasks(scenario, 1, 4)[0]
-    delta = tolerance_m(scenario.component, scenario.board)
-    wrench = TaskWrenchModel.FromComponent(scenario.pim.contact, scenario.component, delta)
+    policy, task, wrench = _learned_pim_task_and_wrench(scenario)
     rng = np.random.default_rng([4, 1])
     post = policy.posterior
     xy_m = np.array([[0.25, 0.0], [0.0, -0.3], [-0.2, 0.2], [0.3, 0.3]]) * MM
@@ -331,10 +336,7 @@ def test_the_kernels_cached_terms_and_norms_are_exact(scenario):
     """The kernel's shortcuts: the CoP constants computed once per kernel call give, bit for
     bit, the likelihood computed from the observations (with every failure observed and
     with a pass/fail one among them), and _Norm2 is np.linalg.norm over the last axis."""
-    policy = _contact_pim(scenario, **PAPER_LEARNED_PIM)
-    task = SampleTasks(scenario, 1, 4)[0]
-    delta = tolerance_m(scenario.component, scenario.board)
-    wrench = TaskWrenchModel.FromComponent(scenario.pim.contact, scenario.component, delta)
+    policy, task, wrench = _learned_pim_task_and_wrench(scenario)
     rng = np.random.default_rng([4, 2])
     post = policy.posterior
     for xy, observed in ((np.array([0.25, 0.0]) * MM, True), (np.array([0.0, -0.3]) * MM, False)):

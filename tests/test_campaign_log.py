@@ -5,6 +5,7 @@ that does not belong to the run, or is corrupted, is a one-line error naming fil
 import json
 import multiprocessing
 import os
+import re
 import signal
 import threading
 import time
@@ -248,7 +249,11 @@ def test_ctrl_c_with_the_ray_executor_prints_one_line_exits_130_and_keeps_the_fi
     os.killpg(process.pid, signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 130, stderr
-    assert stderr.count("\n") == 1 and "Traceback" not in stderr and "episodes finished, kept in" in stderr, stderr
+    # Ray's own C++ logger may add a line while its workers are torn down ("[date time E pid
+    # tid] task_manager.cc:...: Failed to push error to driver", seen once in 5 clean-clone
+    # runs): not the campaign's output, so it is left out of the one-line count.
+    ours = [line for line in stderr.splitlines() if not re.match(r"\[\d{4}-\d\d-\d\d [\d:,]+ [EWI] \d+ \d+\] \w+\.cc:", line)]
+    assert len(ours) == 1 and "Traceback" not in stderr and "episodes finished, kept in" in ours[0], stderr
     kept = log.read_text().splitlines()[1:]
     assert len(kept) >= 2 and json.loads(out.read_text())["summary"]["episodes"] == len(kept)
     left = subprocess.run(["pgrep", "-g", str(process.pid)], capture_output=True, text=True).stdout.split()

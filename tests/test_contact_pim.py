@@ -205,9 +205,10 @@ def test_tasks_with_one_bent_pin_insert_within_five_contact_attempts(scenario):
 def test_non_insertable_sockets_are_all_given_up_with_contact_feedback(scenario):
     """Pins 1 and 6 bent 0.25 mm in opposite directions (0.5 mm apart > 2 delta), in eight
     directions: every one is given up (pass/fail PIM gives up on 3 of them, after 18-19).
-    The issue asks within 8 failures: 11.4 on average at the default Bayes-factor level
-    0.005, 7.25 at 0.02 (9.4 with the earlier P(insertable) < 0.1; docs/PIM.md: the level
-    that keeps false give-ups under 2 %), each below the level when it gave up (the point cell's contact model)."""
+    The issue asks within 8 failures: 12.9 on average at the default Bayes-factor level
+    0.005 with the evidence population that never steers the search (11.4 when the
+    search's own samples estimated B, which erred low; docs/PIM.md), each below the level
+    when it gave up (the point cell's contact model)."""
     c, delta, _L, _P = _setup(scenario)
     model = TaskWrenchModel.FromComponent(scenario.pim.contact, c, delta)
     pim = _contact_pim(scenario)
@@ -220,10 +221,40 @@ def test_non_insertable_sockets_are_all_given_up_with_contact_feedback(scenario)
         assert not task.insertable(delta)
         result = RunTask(pim, task, delta, max_trials=20, seed=100 + i, wrench_model=model)
         assert result.gave_up, result
-        assert pim.posterior.insertable_bayes_factor < scenario.pim.give_up_bayes_factor
+        assert pim.insertable_bayes_factor < scenario.pim.give_up_bayes_factor
         assert result.insertable_probability < 0.5
         attempts.append(result.attempts)
-    assert np.mean(attempts) <= 12.5, attempts
+    assert np.mean(attempts) <= 14.0, attempts
+
+
+def test_the_evidence_population_has_no_winners_curse(scenario):
+    """Eight pass/fail failures at the search's own proposals on a non-insertable socket
+    (8 seeds): the exact Bayes factor of each realized history (200 000 prior draws) against
+    the estimates. The search's own population errs low (geometric mean 0.78 of the exact:
+    it aims where its insertable samples agree, so each failure removes more of them than of
+    the posterior's insertable mass); the independent evidence population, which the give-up
+    reads, is within 20 % of it (0.95)."""
+    c, delta, _L, _P = _setup(scenario)
+    rng = np.random.default_rng(0)
+    d = scenario.defects.sample_pin_offsets_m(c.num_pins, rng, size=200_000)
+    e = rng.standard_normal((len(d), 2)) * scenario.pim.sigma_xy_m
+    ins = InsertableMask(d, delta)
+    ratios = {"search": [], "evidence": []}
+    for seed in range(8):
+        pim = _contact_pim(scenario, give_up_bayes_factor=0.0)
+        pim.reset(seed)
+        fails = np.ones(len(d), bool)
+        for _ in range(8):
+            xy = pim.propose().xy_m
+            fails &= np.any(np.sum((xy + d - e[:, None, :]) ** 2, axis=-1) > delta**2, axis=1)
+            pim.report_failure(xy, None)
+        exact = float(np.mean(fails[ins]) / np.mean(fails[~ins]))
+        ratios["evidence"].append(pim.insertable_bayes_factor / exact)
+        ratios["search"].append(pim.posterior.insertable_bayes_factor / exact)
+    geo = {k: math.exp(np.mean(np.log(v))) for k, v in ratios.items()}
+    assert pim.evidence is not pim.posterior
+    assert geo["evidence"] == pytest.approx(1.0, abs=0.2), ratios
+    assert geo["search"] < geo["evidence"] - 0.1, ratios
 
 
 @pytest.mark.parametrize("balance", [True, False])

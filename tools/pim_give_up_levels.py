@@ -70,7 +70,7 @@ def Trajectories(
             statistic = proposal.insertable_probability if model is not None else proposal.success_probability
             p_ins.append(float(statistic))
             if model is not None:
-                bayes.append(float(pim.posterior.insertable_bayes_factor))
+                bayes.append(float(pim.insertable_bayes_factor))
             if proposal.uninsertable:  # nothing explains the history
                 break
             if task.feasible(proposal.xy_m, delta):

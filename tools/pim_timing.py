@@ -6,10 +6,12 @@ process's CPU time instead of the wall clock: on a loaded machine it leaves out 
 process waits for a core (not the slowdown of the cores and caches that others share).
 `--profile OUT.txt` runs each policy's proposals under cProfile and writes where their time
 went (cumulative, the PIM functions first), e.g. for docs/figures/; the times printed are
-then the profiler's, several times longer.
+then the profiler's, several times longer. `--variant KEY=VALUE ...` also times contact PIM
+with those overrides, on the same tasks in the same run (e.g.
+`--variant pim.give_up_evidence_samples=0`: without the evidence population).
 
     .venv/bin/python tools/pim_timing.py [--tasks 200] [--seed 11] [--set KEY=VALUE ...] [--clock wall|cpu]
-        [--json OUT.json] [--profile OUT.txt]
+        [--variant KEY=VALUE ...] [--json OUT.json] [--profile OUT.txt]
 """
 
 import argparse
@@ -60,6 +62,7 @@ def main() -> None:
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="wall clock or process CPU time")
     parser.add_argument("--json", metavar="OUT.json")
     parser.add_argument("--profile", metavar="OUT.txt", help="profile the proposals (cProfile) into OUT.txt")
+    parser.add_argument("--variant", nargs="*", default=[], help="also time contact PIM with these overrides")
     args = parser.parse_args()
     if args.tasks < 1:
         print("error: --tasks: expected an integer >= 1", file=sys.stderr)
@@ -67,13 +70,12 @@ def main() -> None:
     scenario = LoadScenario(args.scenario, args.set)
     delta = pin_tolerances_m(scenario.component, scenario.board)
     clock = time.perf_counter if args.clock == "wall" else time.process_time
+    configs = {f: dataclasses.replace(scenario.pim, feedback=f) for f in ("binary", "contact")}
+    if args.variant:
+        configs["variant"] = dataclasses.replace(LoadScenario(args.scenario, args.set + args.variant).pim, feedback="contact")
     policies = {
-        f: _Timed(
-            MakePolicy("pim", scenario, dataclasses.replace(scenario.pim, feedback=f)),
-            clock,
-            cProfile.Profile() if args.profile else None,
-        )
-        for f in ("binary", "contact")
+        f: _Timed(MakePolicy("pim", scenario, config), clock, cProfile.Profile() if args.profile else None)
+        for f, config in configs.items()
     }
     wrench = TaskWrenchModel.FromComponent(scenario.pim.contact, scenario.component, delta)
     times: dict[str, list[float]] = {f: [] for f in policies}
@@ -81,10 +83,10 @@ def main() -> None:
     for i, task in enumerate(tasks):
         task_seed = int(np.random.SeedSequence([args.seed, i]).generate_state(1)[0])  # as pim-bench
         for feedback, policy in policies.items():
-            RunTask(policy, task, delta, 20, task_seed, wrench if feedback == "contact" else None)  # type: ignore[arg-type]
+            RunTask(policy, task, delta, 20, task_seed, None if feedback == "binary" else wrench)  # type: ignore[arg-type]
     for feedback, policy in policies.items():
         times[feedback] = policy.t_s
-    out = {"tasks": args.tasks, "seed": args.seed, "set": args.set, "clock": args.clock}
+    out = {"tasks": args.tasks, "seed": args.seed, "set": args.set, "variant": args.variant, "clock": args.clock}
     for feedback, t in times.items():
         out[feedback] = {
             "proposals": len(t),
@@ -95,6 +97,9 @@ def main() -> None:
         print(f"{feedback:>7}: {len(t)} proposals, median {row['t_median_ms']:.2f} ms, p95 {row['t_p95_ms']:.2f} ms")
     out["median_ratio_contact_over_binary"] = out["contact"]["t_median_ms"] / out["binary"]["t_median_ms"]
     print(f"contact / binary median: {out['median_ratio_contact_over_binary']:.2f}")
+    if args.variant:
+        out["median_ratio_contact_over_variant"] = out["contact"]["t_median_ms"] / out["variant"]["t_median_ms"]
+        print(f"contact / variant ({' '.join(args.variant)}) median: {out['median_ratio_contact_over_variant']:.2f}")
     if args.json:
         WriteAtomically(args.json, (json.dumps(out, indent=1) + "\n").encode())
     if args.profile:

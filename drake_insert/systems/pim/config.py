@@ -58,6 +58,12 @@ class PimConfig:
     # num_samples, conditioned on the whole history, must agree (0: none). docs/PIM.md:
     # on the family's 3x6 variant 2 removes the false give-ups and nearly all the others.
     give_up_recheck_factor: float = 0.0
+    # contact: the Bayes factor and P(insertable) from a second population of this many
+    # samples, conditioned on the same failures, that never steers the search (0: the
+    # search's own population). The search aims each attempt where its own insertable
+    # samples agree, so a failure there removes more of them than of the posterior's
+    # insertable mass (a winner's curse): an estimate from the same samples errs low.
+    give_up_evidence_samples: int = 500
     # contact: the share of non-insertable hypotheses among the posterior's samples before
     # any failure (their prior share is 2-3 % in the paper regime; importance weights undo
     # the tilt), so that they stay represented; num_samples are insertable ones.
@@ -175,6 +181,12 @@ class PimConfig:
             f"{path}.give_up_recheck_factor",
             self.give_up_recheck_factor,
             "in [0, 100] (0: no second estimate)",
+        )
+        Check(
+            0 <= self.give_up_evidence_samples <= 100_000,
+            f"{path}.give_up_evidence_samples",
+            self.give_up_evidence_samples,
+            "an integer in [0, 100000] (0: the search's own population)",
         )
         Check(
             0.0 < self.uninsertable_sample_fraction < 1.0,

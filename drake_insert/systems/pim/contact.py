@@ -970,9 +970,12 @@ class ContactPimPolicy(PimPolicy):
     `wrench`, an AveragedWrench: [f; tau] in the sensor frame and the readings it
     averages). Gives up when the Bayes factor for "insertable" falls below
     give_up_bayes_factor (or P(insertable | history) below give_up_insertable_probability),
-    after give_up_confirm_sweeps more MCMC sweeps have confirmed it."""
+    after give_up_confirm_sweeps more MCMC sweeps have confirmed it. With
+    give_up_evidence_samples > 0 both come from `evidence`, a second population
+    conditioned on the same failures that never steers the search."""
 
     posterior: ContactPosterior
+    evidence: ContactPosterior  # the posterior itself, or the independent population
 
     def __init__(self, config: PimConfig, component: ComponentSpec, board: BoardSpec, defects: DefectModel):
         self.contact = config.contact
@@ -990,11 +993,23 @@ class ContactPimPolicy(PimPolicy):
             defects,
             config.uninsertable_sample_fraction,
         )
+        self.evidence = self.posterior
+        if config.give_up_evidence_samples > 0:
+            self.evidence = dataclasses.replace(
+                self.posterior, num_samples=int(config.give_up_evidence_samples), observations=[], rejected=[]
+            )
+            self.evidence.model = dataclasses.replace(self.posterior.model)  # Σ may be updated online
+        self._evidence_rng = np.random.default_rng(0)
         self.reset(0)
 
     def reset(self, seed: int) -> None:
         self._pending_observations = []
         super().reset(seed)
+        if getattr(self, "evidence", self.posterior) is not self.posterior:  # (the base's __init__ resets first)
+            self.evidence.model.sigma_xy_m = self.posterior.model.sigma_xy_m
+            self.evidence.move_step_m = self.posterior.move_step_m
+            self._evidence_rng = np.random.default_rng([seed, 1])  # its own stream: independent of the search's
+            self.evidence.reset(self._evidence_rng)
 
     def report_failure(self, xy_m: np.ndarray, wrench: AveragedWrench | None = None) -> None:
         """A failure at xy; its wrench is checked at once (a rejected one leaves the
@@ -1007,31 +1022,56 @@ class ContactPimPolicy(PimPolicy):
 
     def _condition_on_pending(self) -> None:
         if self._pending_failures_m:
-            self.posterior.condition_contact(np.array(self._pending_failures_m), self._pending_observations, self.rng)
+            failed = np.array(self._pending_failures_m)
+            self.posterior.condition_contact(failed, list(self._pending_observations), self.rng)
+            if self.evidence is not self.posterior:
+                self.evidence.condition_contact(failed, list(self._pending_observations), self._evidence_rng)
+                if self.posterior.exhausted and not self.evidence.exhausted:
+                    self._refill_search()
             self._pending_failures_m, self._pending_observations = [], []
+
+    def _refill_search(self) -> None:
+        """The search's population from the evidence's (a draw from the same posterior),
+        when the search's has no insertable sample left."""
+        post, ev = self.posterior, self.evidence
+        n = len(post.all_e) if len(post.all_e) else round(post.num_samples / (1.0 - post.uninsertable_fraction))
+        keep = self.rng.integers(len(ev.all_e), size=n)
+        post.all_e, post.all_d = ev.all_e[keep].copy(), ev.all_d[keep].copy()
+        post.all_log_lik, post.all_insertable = ev.all_log_lik[keep].copy(), ev.all_insertable[keep].copy()
+        post.uninsertable_fraction = ev.uninsertable_fraction
+        post._publish()
 
     @property
     def insertable_probability(self) -> float:
         self._condition_on_pending()
-        return float(self.posterior.insertable_probability)
+        return float(self.evidence.insertable_probability)
+
+    @property
+    def insertable_bayes_factor(self) -> float:
+        """The Bayes factor the give-up reads (from `evidence`)."""
+        self._condition_on_pending()
+        return float(self.evidence.insertable_bayes_factor)
 
     def _gives_up(self) -> bool:
         """Whether the evidence says give up: P(insertable) below its level or the Bayes
         factor below its level (nothing explaining the history counts as both)."""
-        post = self.posterior
-        if post.exhausted:
+        post = self.evidence
+        if post.exhausted or self.posterior.exhausted:
             return True
         p_ins, bf = post.insertable_probability, post.insertable_bayes_factor
         return not (p_ins >= self.give_up_insertable_probability and bf >= self.give_up_bayes_factor)
 
     def propose(self) -> Proposal:
         self._condition_on_pending()
-        post = self.posterior
+        post = self.evidence
+        rng = self.rng if post is self.posterior else self._evidence_rng
         if self._gives_up() and self.give_up_confirm_sweeps > 0 and len(post.failed_xy_m) and len(post.all_e):
             # The estimate rests on the few insertable samples left: before acting on it,
             # more sweeps of the kernel look again for insertable explanations.
-            post._move(self.rng, self.give_up_confirm_sweeps)
+            post._move(rng, self.give_up_confirm_sweeps)
             post._publish()
+            if self.posterior.exhausted and not post.exhausted:
+                self._refill_search()
         if self._gives_up() and self.give_up_recheck_factor > 0 and len(post.failed_xy_m):
             # A second, independent estimate from a fresh population recheck_factor times
             # larger, conditioned on the whole history: give up only if it agrees (the
@@ -1039,11 +1079,11 @@ class ContactPimPolicy(PimPolicy):
             fresh = dataclasses.replace(
                 post, num_samples=int(round(self.give_up_recheck_factor * post.num_samples)), observations=[], rejected=[]
             )
-            fresh.reset(self.rng)
-            fresh.condition_contact(post.failed_xy_m.copy(), list(post.observations), self.rng)
+            fresh.reset(rng)
+            fresh.condition_contact(post.failed_xy_m.copy(), list(post.observations), rng)
             if not fresh.insertable_bayes_factor < self.give_up_bayes_factor:
                 fresh.num_samples = post.num_samples
-                keep = self.rng.choice(len(fresh.all_e), size=min(len(fresh.all_e), len(post.all_e)), replace=False)
+                keep = rng.choice(len(fresh.all_e), size=min(len(fresh.all_e), len(post.all_e)), replace=False)
                 post.all_e, post.all_d = fresh.all_e[keep], fresh.all_d[keep]
                 post.all_log_lik, post.all_insertable = fresh.all_log_lik[keep], fresh.all_insertable[keep]
                 post.uninsertable_fraction = fresh.uninsertable_fraction

@@ -241,7 +241,7 @@ def test_the_evidence_population_has_no_winners_curse(scenario):
     ins = InsertableMask(d, delta)
     ratios = {"search": [], "evidence": []}
     for seed in range(8):
-        pim = _contact_pim(scenario, give_up_bayes_factor=0.0)
+        pim = _contact_pim(scenario, give_up_bayes_factor=0.0, give_up_evidence_start=1.0)
         pim.reset(seed)
         fails = np.ones(len(d), bool)
         for _ in range(8):

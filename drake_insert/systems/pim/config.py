@@ -64,6 +64,11 @@ class PimConfig:
     # samples agree, so a failure there removes more of them than of the posterior's
     # insertable mass (a winner's curse): an estimate from the same samples errs low.
     give_up_evidence_samples: int = 500
+    # contact: ... conditioned (on the whole history, then after every failure) once the
+    # search's own Bayes factor falls below this or the level, whichever is larger (1: from
+    # the first failure). Before that no give-up is near (the search's estimate errs low),
+    # and the first proposals cost what they cost without it.
+    give_up_evidence_start: float = 0.05
     # contact: the share of non-insertable hypotheses among the posterior's samples before
     # any failure (their prior share is 2-3 % in the paper regime; importance weights undo
     # the tilt), so that they stay represented; num_samples are insertable ones.
@@ -187,6 +192,12 @@ class PimConfig:
             f"{path}.give_up_evidence_samples",
             self.give_up_evidence_samples,
             "an integer in [0, 100000] (0: the search's own population)",
+        )
+        Check(
+            0.0 <= self.give_up_evidence_start <= 1.0,
+            f"{path}.give_up_evidence_start",
+            self.give_up_evidence_start,
+            "a Bayes factor in [0, 1] (1: from the first failure)",
         )
         Check(
             0.0 < self.uninsertable_sample_fraction < 1.0,

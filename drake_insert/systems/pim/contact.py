@@ -972,7 +972,8 @@ class ContactPimPolicy(PimPolicy):
     give_up_bayes_factor (or P(insertable | history) below give_up_insertable_probability),
     after give_up_confirm_sweeps more MCMC sweeps have confirmed it. With
     give_up_evidence_samples > 0 both come from `evidence`, a second population
-    conditioned on the same failures that never steers the search."""
+    conditioned on the same failures that never steers the search, once the search's own
+    Bayes factor has fallen below give_up_evidence_start (before that, from the search's)."""
 
     posterior: ContactPosterior
     evidence: ContactPosterior  # the posterior itself, or the independent population
@@ -983,6 +984,8 @@ class ContactPimPolicy(PimPolicy):
         self.give_up_bayes_factor = float(config.give_up_bayes_factor)
         self.give_up_confirm_sweeps = int(config.give_up_confirm_sweeps)
         self.give_up_recheck_factor = float(config.give_up_recheck_factor)
+        self.evidence_start = max(float(config.give_up_evidence_start), self.give_up_bayes_factor)
+        self._evidence_ready = True  # conditioned on every failure so far
         self._pending_observations: list[ContactObservation | None] = []
         super().__init__(config, component, board, defects)
         self.posterior = ContactPosterior.FromContactConfig(
@@ -1010,6 +1013,7 @@ class ContactPimPolicy(PimPolicy):
             self.evidence.move_step_m = self.posterior.move_step_m
             self._evidence_rng = np.random.default_rng([seed, 1])  # its own stream: independent of the search's
             self.evidence.reset(self._evidence_rng)
+            self._evidence_ready = False
 
     def report_failure(self, xy_m: np.ndarray, wrench: AveragedWrench | None = None) -> None:
         """A failure at xy; its wrench is checked at once (a rejected one leaves the
@@ -1024,11 +1028,23 @@ class ContactPimPolicy(PimPolicy):
         if self._pending_failures_m:
             failed = np.array(self._pending_failures_m)
             self.posterior.condition_contact(failed, list(self._pending_observations), self.rng)
-            if self.evidence is not self.posterior:
+            if self.evidence is self.posterior:
+                pass
+            elif self._evidence_ready:
                 self.evidence.condition_contact(failed, list(self._pending_observations), self._evidence_rng)
-                if self.posterior.exhausted and not self.evidence.exhausted:
-                    self._refill_search()
+            elif self.posterior.exhausted or not self.posterior.insertable_bayes_factor >= self.evidence_start:
+                # The whole history at once: the same draws, in the same order, as failure by failure.
+                post = self.posterior
+                self.evidence.condition_contact(post.failed_xy_m.copy(), list(post.observations), self._evidence_rng)
+                self._evidence_ready = True
+            if self.evidence is not self.posterior and self._evidence_ready and self.posterior.exhausted and not self.evidence.exhausted:
+                self._refill_search()
             self._pending_failures_m, self._pending_observations = [], []
+
+    @property
+    def _reader(self) -> ContactPosterior:
+        """The population the give-up and P(insertable) read."""
+        return self.evidence if self._evidence_ready else self.posterior
 
     def _refill_search(self) -> None:
         """The search's population from the evidence's (a draw from the same posterior),
@@ -1044,18 +1060,18 @@ class ContactPimPolicy(PimPolicy):
     @property
     def insertable_probability(self) -> float:
         self._condition_on_pending()
-        return float(self.evidence.insertable_probability)
+        return float(self._reader.insertable_probability)
 
     @property
     def insertable_bayes_factor(self) -> float:
-        """The Bayes factor the give-up reads (from `evidence`)."""
+        """The Bayes factor the give-up reads."""
         self._condition_on_pending()
-        return float(self.evidence.insertable_bayes_factor)
+        return float(self._reader.insertable_bayes_factor)
 
     def _gives_up(self) -> bool:
         """Whether the evidence says give up: P(insertable) below its level or the Bayes
         factor below its level (nothing explaining the history counts as both)."""
-        post = self.evidence
+        post = self._reader
         if post.exhausted or self.posterior.exhausted:
             return True
         p_ins, bf = post.insertable_probability, post.insertable_bayes_factor
@@ -1063,7 +1079,7 @@ class ContactPimPolicy(PimPolicy):
 
     def propose(self) -> Proposal:
         self._condition_on_pending()
-        post = self.evidence
+        post = self._reader
         rng = self.rng if post is self.posterior else self._evidence_rng
         if self._gives_up() and self.give_up_confirm_sweeps > 0 and len(post.failed_xy_m) and len(post.all_e):
             # The estimate rests on the few insertable samples left: before acting on it,

@@ -43,7 +43,11 @@ def Trajectories(
     delta = tolerance_m(scenario.component, scenario.board)
     if feedback == "contact":
         config = dataclasses.replace(
-            scenario.pim, feedback="contact", give_up_insertable_probability=0.0, give_up_bayes_factor=0.0, give_up_evidence_start=1.0
+            scenario.pim,
+            feedback="contact",
+            give_up_insertable_probability=0.0,
+            give_up_bayes_factor=0.0,
+            give_up_evidence_start=1.0,  # every level exact: the evidence population from the first failure
         )
         pim = ContactPimPolicy(config, scenario.component, scenario.board, scenario.defects)
         model = TaskWrenchModel.FromComponent(config.contact, scenario.component, delta)

@@ -1037,7 +1037,8 @@ class ContactPimPolicy(PimPolicy):
                 post = self.posterior
                 self.evidence.condition_contact(post.failed_xy_m.copy(), list(post.observations), self._evidence_rng)
                 self._evidence_ready = True
-            if self.evidence is not self.posterior and self._evidence_ready and self.posterior.exhausted and not self.evidence.exhausted:
+            separate = self.evidence is not self.posterior
+            if separate and self._evidence_ready and self.posterior.exhausted and not self.evidence.exhausted:
                 self._refill_search()
             self._pending_failures_m, self._pending_observations = [], []
 

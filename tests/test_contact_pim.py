@@ -233,7 +233,7 @@ def test_the_evidence_population_has_no_winners_curse(scenario):
     the estimates. The search's own population errs low (geometric mean 0.78 of the exact:
     it aims where its insertable samples agree, so each failure removes more of them than of
     the posterior's insertable mass); the independent evidence population, which the give-up
-    reads, is within 20 % of it (0.95)."""
+    reads, is within 20 % of it (0.99 with its default 2000 samples, 0.95 with 500)."""
     c, delta, _L, _P = _setup(scenario)
     rng = np.random.default_rng(0)
     d = scenario.defects.sample_pin_offsets_m(c.num_pins, rng, size=200_000)

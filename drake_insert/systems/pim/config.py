@@ -63,7 +63,7 @@ class PimConfig:
     # search's own population). The search aims each attempt where its own insertable
     # samples agree, so a failure there removes more of them than of the posterior's
     # insertable mass (a winner's curse): an estimate from the same samples errs low.
-    give_up_evidence_samples: int = 500
+    give_up_evidence_samples: int = 2000
     # contact: ... conditioned (on the whole history, then after every failure) once the
     # search's own Bayes factor falls below this or the level, whichever is larger (1: from
     # the first failure). Before that no give-up is near (the search's estimate errs low),

@@ -41,7 +41,7 @@ def Audit(scenario, num_tasks: int, seed: int, big: int, reps: int) -> list[dict
 
         def recorded(propose=propose, trajectory=trajectory):
             proposal = propose()
-            post = pim.posterior
+            post = pim.give_up_population
             trajectory.append((float(post.insertable_bayes_factor), float(np.mean(post.all_insertable))))
             return proposal
 
@@ -50,7 +50,7 @@ def Audit(scenario, num_tasks: int, seed: int, big: int, reps: int) -> list[dict
         del pim.propose
         if not result.gave_up:
             continue
-        post = pim.posterior
+        post = pim.give_up_population
         # The true hypothesis's history log-likelihood against the population's (-inf: a
         # failure or observation rules the truth out, a model mismatch).
         truth = float(post._log_lik(task.board_error_m[None], task.pin_offsets_m[None], post.failed_xy_m, post.observations)[0])

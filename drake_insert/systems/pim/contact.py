@@ -1043,8 +1043,9 @@ class ContactPimPolicy(PimPolicy):
             self._pending_failures_m, self._pending_observations = [], []
 
     @property
-    def _reader(self) -> ContactPosterior:
-        """The population the give-up and P(insertable) read."""
+    def give_up_population(self) -> ContactPosterior:
+        """The population the give-up and P(insertable) read: the evidence population once
+        it has started, the search's before."""
         return self.evidence if self._evidence_ready else self.posterior
 
     def _refill_search(self) -> None:
@@ -1061,18 +1062,18 @@ class ContactPimPolicy(PimPolicy):
     @property
     def insertable_probability(self) -> float:
         self._condition_on_pending()
-        return float(self._reader.insertable_probability)
+        return float(self.give_up_population.insertable_probability)
 
     @property
     def insertable_bayes_factor(self) -> float:
         """The Bayes factor the give-up reads."""
         self._condition_on_pending()
-        return float(self._reader.insertable_bayes_factor)
+        return float(self.give_up_population.insertable_bayes_factor)
 
     def _gives_up(self) -> bool:
         """Whether the evidence says give up: P(insertable) below its level or the Bayes
         factor below its level (nothing explaining the history counts as both)."""
-        post = self._reader
+        post = self.give_up_population
         if post.exhausted or self.posterior.exhausted:
             return True
         p_ins, bf = post.insertable_probability, post.insertable_bayes_factor
@@ -1080,7 +1081,7 @@ class ContactPimPolicy(PimPolicy):
 
     def propose(self) -> Proposal:
         self._condition_on_pending()
-        post = self._reader
+        post = self.give_up_population
         rng = self.rng if post is self.posterior else self._evidence_rng
         if self._gives_up() and self.give_up_confirm_sweeps > 0 and len(post.failed_xy_m) and len(post.all_e):
             # The estimate rests on the few insertable samples left: before acting on it,

@@ -257,6 +257,33 @@ def test_the_evidence_population_has_no_winners_curse(scenario):
     assert geo["search"] < geo["evidence"] - 0.1, ratios
 
 
+def test_a_search_population_without_insertable_samples_is_refilled_from_the_evidence(scenario):
+    """If the search's population loses every insertable sample while the evidence
+    population has some, PIM goes on searching with the evidence's samples (each one
+    explaining every failure: its tips miss at every failed pose) instead of giving up."""
+    pim = _contact_pim(scenario, give_up_evidence_start=1.0)
+    pim.reset(3)
+    failed = [pim.propose().xy_m]
+    pim.report_failure(failed[-1], None)
+    pim.propose()
+    post = pim.posterior
+    none = np.zeros(0, int)  # the search's population has lost every sample
+    post.all_e, post.all_d, post.all_log_lik, post.all_insertable = (
+        post.all_e[none],
+        post.all_d[none],
+        post.all_log_lik[none],
+        post.all_insertable[none],
+    )
+    post._publish()
+    assert post.exhausted and not pim.evidence.exhausted
+    failed.append(np.array([0.15, -0.1]) * MM)
+    pim.report_failure(failed[-1], None)
+    proposal = pim.propose()
+    assert not proposal.uninsertable and not pim.posterior.exhausted
+    assert len(post.board_error_m) == post.num_samples
+    assert not np.any(post.model.feasible(np.array(failed), post.tip_offsets_m))
+
+
 @pytest.mark.parametrize("balance", [True, False])
 def test_the_sampled_bayes_factor_matches_the_exact_one_on_a_known_case(scenario, balance):
     """Pass/fail failures on a grid of 29 poses 0.1 mm apart within 0.3 mm of the nominal

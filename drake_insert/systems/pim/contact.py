@@ -1049,14 +1049,17 @@ class ContactPimPolicy(PimPolicy):
         return self.evidence if self._evidence_ready else self.posterior
 
     def _refill_search(self) -> None:
-        """The search's population from the evidence's (a draw from the same posterior),
-        when the search's has no insertable sample left."""
+        """The search's population from the evidence's (draws from the same posterior),
+        when the search's has no insertable sample left: num_samples of its insertable
+        samples, and of its non-insertable ones the tilt's share."""
         post, ev = self.posterior, self.evidence
-        n = len(post.all_e) if len(post.all_e) else round(post.num_samples / (1.0 - post.uninsertable_fraction))
-        keep = self.rng.integers(len(ev.all_e), size=n)
+        ins, non = np.flatnonzero(ev.all_insertable), np.flatnonzero(~ev.all_insertable)
+        f = post.uninsertable_fraction
+        n_non = round(post.num_samples * f / (1.0 - f)) if len(non) else 0
+        keep = np.concatenate([self.rng.choice(ins, post.num_samples), self.rng.choice(non, n_non) if n_non else []])
+        keep = keep.astype(int)
         post.all_e, post.all_d = ev.all_e[keep].copy(), ev.all_d[keep].copy()
         post.all_log_lik, post.all_insertable = ev.all_log_lik[keep].copy(), ev.all_insertable[keep].copy()
-        post.uninsertable_fraction = ev.uninsertable_fraction
         post._publish()
 
     @property

@@ -134,8 +134,8 @@ def Table(figures: Path) -> tuple[str, dict]:
 def FineTuneTable(figures: Path) -> tuple[str, dict]:
     lines = [
         "| part | evaluations (generations × popsize) | tasks per evaluation | best reward gen. 0 | best reward last gen. "
-        "| mean reward gen. 0 | mean reward last gen. | reward s.d. within a gen. (median) | evaluation s (median) | evaluations s (total) "
-        "| best: Nsmp, Ngen, Npop, Nelite |",
+        "| mean reward gen. 0 | mean reward last gen. | reward s.d. within a gen. (median) | evaluation s (median) "
+        "| evaluations s (total) | best: Nsmp, Ngen, Npop, Nelite |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     out: dict = {}

@@ -40,6 +40,7 @@ def test_a_fine_tune_row_holds_its_generations_spread_and_best_search(tmp_path):
     _write_finetune(tmp_path, "dip8_socket")
     row = transfer_table.FineTuneRow(tmp_path, "dip8_socket")
     assert (row["evaluations"], row["generations"], row["popsize"], row["tasks_per_evaluation"]) == (6, 2, 3, 25)
+    assert 0 < row["insertable_tasks"] <= 25
     assert (row["best_reward_first"], row["best_reward_last"], row["best_generation"]) == (-20.0, -15.0, 1)
     assert row["reward_std_within_generation_median"] == pytest.approx(10.0)  # both generations: s.d. 10
     assert row["evaluation_wall_time_s_median"] == pytest.approx(5.0)
@@ -47,7 +48,14 @@ def test_a_fine_tune_row_holds_its_generations_spread_and_best_search(tmp_path):
     assert row["best_params"] == {"pim.num_samples": 940, "pim.num_generations": 14, "pim.population_size": 8, "pim.num_elite": 7}
     assert transfer_table.FineTuneRow(tmp_path, "usb_b") is None
     text, _ = transfer_table.FineTuneTable(tmp_path)
-    assert "| dip8_socket | 6 (2 × 3) | 25 | -20.0 | -15.0 | -30.0 | -25.0 | 10.0 | 5.0 | 30 | 940, 14, 8, 7 (gen. 1) |" in text
+    cells = f"| 25 ({row['insertable_tasks']}) | -20.0 | -15.0 | -30.0 | -25.0 | 10.0 | 5.0 | 30 | 940, 14, 8, 7 (gen. 1) |"
+    assert f"| dip8_socket | 6 (2 × 3) {cells}" in text
+
+
+def test_fewer_fine_tune_tasks_are_insertable_on_the_tight_header_than_on_the_dip8():
+    # The same defect model: a bend the DIP-8's tolerance absorbs blocks the 1x6 header's.
+    header, dip8 = (transfer_table.InsertableTrainingTasks(name, 25) for name in ("header_1x06", "dip8_socket"))
+    assert 0 <= header < dip8 <= 25
 
 
 def test_every_part_has_its_four_rows_and_a_missing_run_is_a_dash(tmp_path):

@@ -13,7 +13,7 @@ import math
 import re
 from pathlib import Path
 
-from drake_insert.cell.parts import PartNames
+from drake_insert.cell.parts import PartFootprint, PartNames
 
 SETS = ("default", "transferred", "family", "finetuned")
 LABEL = {"default": "default", "transferred": "transferred", "family": "family-learned", "finetuned": "fine-tuned"}
@@ -54,6 +54,18 @@ def EpisodesRow(figures: Path, name: str, which: str) -> dict | None:
     return None if data is None else data["parts"][name]["summary"]
 
 
+def InsertableTrainingTasks(name: str, num_tasks: int) -> int:
+    """How many of a part's fine-tune tasks (PimObjective's fixed defective tasks) some pose
+    inserts: only on those can a candidate's search change the reward beyond the attempts
+    it spends before giving up."""
+    from drake_insert.learning.objectives import PimObjective
+    from drake_insert.scenario import DEFAULT_SCENARIO
+
+    overrides = (f"component.footprint={PartFootprint(name)}",)
+    _, delta, tasks = PimObjective(str(DEFAULT_SCENARIO), overrides, num_tasks=num_tasks).tasks()
+    return sum(task.insertable(delta) for task in tasks)
+
+
 def FineTuneRow(figures: Path, name: str) -> dict | None:
     """A part's fine-tune (`learn --group pim --part NAME --init`): its evaluations, the
     best and mean eq. (6) reward of its first and last generation, the spread of the
@@ -69,8 +81,10 @@ def FineTuneRow(figures: Path, name: str) -> dict | None:
     best = max(evaluations, key=lambda r: float(r["reward"]))
     run = figures / f"transfer_finetuned_{name}_run.yaml"  # the run's definition: its tasks per evaluation
     tasks = re.search(r"^tasks: (\d+)$", run.read_text(), re.M) if run.is_file() else None
+    num_tasks = int(tasks.group(1)) if tasks else None
     return {
-        "tasks_per_evaluation": int(tasks.group(1)) if tasks else None,
+        "tasks_per_evaluation": num_tasks,
+        "insertable_tasks": InsertableTrainingTasks(name, num_tasks) if num_tasks else None,
         "evaluations": len(evaluations),
         "generations": len(generations),
         "popsize": max(len(v) for v in by_generation.values()),
@@ -133,9 +147,9 @@ def Table(figures: Path) -> tuple[str, dict]:
 
 def FineTuneTable(figures: Path) -> tuple[str, dict]:
     lines = [
-        "| part | evaluations (generations × popsize) | tasks per evaluation | best reward gen. 0 | best reward last gen. "
-        "| mean reward gen. 0 | mean reward last gen. | reward s.d. within a gen. (median) | evaluation s (median) "
-        "| evaluations s (total) | best: Nsmp, Ngen, Npop, Nelite |",
+        "| part | evaluations (generations × popsize) | tasks per evaluation (insertable) | best reward gen. 0 "
+        "| best reward last gen. | mean reward gen. 0 | mean reward last gen. | reward s.d. within a gen. (median) "
+        "| evaluation s (median) | evaluations s (total) | best: Nsmp, Ngen, Npop, Nelite |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     out: dict = {}
@@ -146,8 +160,10 @@ def FineTuneTable(figures: Path) -> tuple[str, dict]:
             continue
         out[name] = row
         p = row["best_params"]
+        insertable = "–" if row["insertable_tasks"] is None else row["insertable_tasks"]
         lines.append(
-            f"| {name} | {row['evaluations']} ({row['generations']} × {row['popsize']}) | {row['tasks_per_evaluation'] or '–'} "
+            f"| {name} | {row['evaluations']} ({row['generations']} × {row['popsize']}) "
+            f"| {row['tasks_per_evaluation'] or '–'} ({insertable}) "
             f"| {row['best_reward_first']:.1f} | {row['best_reward_last']:.1f} "
             f"| {row['mean_reward_first']:.1f} | {row['mean_reward_last']:.1f} "
             f"| {_num(row['reward_std_within_generation_median'], '.1f')} | {row['evaluation_wall_time_s_median']:.1f} "

@@ -15,16 +15,34 @@ from pathlib import Path
 
 from drake_insert.cell.parts import PartFootprint, PartNames
 
-SETS = ("default", "transferred", "family", "finetuned")
-LABEL = {"default": "default", "transferred": "transferred", "family": "family-learned", "finetuned": "fine-tuned"}
+# "_ev": the same parameters with the give-up's Bayes factor from PIM's evidence population
+# (pim.give_up_evidence_samples, the default since a01e099); the others ran the give-up before it.
+SETS = ("default_ev", "transferred_ev", "default", "transferred", "family", "finetuned")
+LABEL = {
+    "default_ev": "**default, evidence give-up**",
+    "transferred_ev": "**transferred, evidence give-up**",
+    "default": "default",
+    "transferred": "transferred",
+    "family": "family-learned",
+    "finetuned": "fine-tuned",
+}
 # `pim-bench --part all` runs (300 tasks per part), which take precedence over one part's run.
 ALL_PARTS_PIM_BENCH = {
+    "default_ev": "parts_pim_bench_contact_evidence.json",
+    "transferred_ev": "transfer_pim_bench_transferred_evidence_all300.json",
     "default": "parts_pim_bench_contact_bf0005.json",  # Table I defaults (docs/PARTS.md)
     "transferred": "transfer_pim_bench_transferred_all300.json",
     "family": "transfer_pim_bench_family12x8_all300.json",  # the 12 x 8 `pim` phase's set
 }
 # The file-name tag of each set's runs: transfer_episodes_TAG_PART.json, transfer_pim_bench_TAG_PART.json.
-TAG = {"default": "default", "transferred": "transferred", "family": "family12x8", "finetuned": "finetuned"}
+TAG = {
+    "default_ev": "default_evidence",
+    "transferred_ev": "transferred_evidence",
+    "default": "default",
+    "transferred": "transferred",
+    "family": "family12x8",
+    "finetuned": "finetuned",
+}
 SEARCH = ("pim.num_samples", "pim.num_generations", "pim.population_size", "pim.num_elite")
 
 

@@ -58,7 +58,7 @@ def test_fewer_fine_tune_tasks_are_insertable_on_the_tight_header_than_on_the_di
     assert 0 <= header < dip8 <= 25
 
 
-def test_every_part_has_its_four_rows_and_a_missing_run_is_a_dash(tmp_path):
+def test_every_part_has_its_six_rows_and_a_missing_run_is_a_dash(tmp_path):
     summary = {"episodes": 10, "insertable": 10, "successes_insertable": 9, "mean_attempts_success": 3.0}
     summary |= {"peak_contact_force_N": 3.1, "time_above_5N_s_max": 0.0, "collisions_undetected": 0}
     (tmp_path / "transfer_episodes_family12x8_rj45.json").write_text(json.dumps({"parts": {"rj45": {"summary": summary}}}))
@@ -67,8 +67,9 @@ def test_every_part_has_its_four_rows_and_a_missing_run_is_a_dash(tmp_path):
     (tmp_path / "transfer_pim_bench_finetuned_rj45.json").write_text(json.dumps({"tasks": 40, "policies": {"pim": bench}}))
     text, data = transfer_table.Table(tmp_path)
     body = text.splitlines()[2:]
-    assert len(body) == 4 * len(PartNames())
+    assert len(body) == 6 * len(PartNames())  # four sets, two of them also with the evidence give-up
     rj45 = {line.split(" | ")[1]: line for line in body if line.startswith("| rj45 |")}
     assert "| 9/10 | 3.00 | 3.10 | 0.000 | 0 |" in rj45["family-learned"]
     assert "| 30 / 40 | 90.0 | 5.0 | 4.00 | -12.50 | – |" in rj45["fine-tuned"]
     assert data["rj45"]["default"] == {"pim_bench": None, "episodes": None}
+    assert data["rj45"]["transferred_ev"] == {"pim_bench": None, "episodes": None}

@@ -1027,19 +1027,17 @@ class ContactPimPolicy(PimPolicy):
     def _condition_on_pending(self) -> None:
         if self._pending_failures_m:
             failed = np.array(self._pending_failures_m)
-            self.posterior.condition_contact(failed, list(self._pending_observations), self.rng)
-            if self.evidence is self.posterior:
-                pass
-            elif self._evidence_ready:
-                self.evidence.condition_contact(failed, list(self._pending_observations), self._evidence_rng)
-            elif self.posterior.exhausted or not self.posterior.insertable_bayes_factor >= self.evidence_start:
-                # The whole history at once: the same draws, in the same order, as failure by failure.
-                post = self.posterior
-                self.evidence.condition_contact(post.failed_xy_m.copy(), list(post.observations), self._evidence_rng)
-                self._evidence_ready = True
-            separate = self.evidence is not self.posterior
-            if separate and self._evidence_ready and self.posterior.exhausted and not self.evidence.exhausted:
-                self._refill_search()
+            post, ev = self.posterior, self.evidence
+            post.condition_contact(failed, list(self._pending_observations), self.rng)
+            if ev is not post:
+                if self._evidence_ready:
+                    ev.condition_contact(failed, list(self._pending_observations), self._evidence_rng)
+                elif post.exhausted or not post.insertable_bayes_factor >= self.evidence_start:
+                    # The whole history at once: the same draws, in the same order, as failure by failure.
+                    ev.condition_contact(post.failed_xy_m.copy(), list(post.observations), self._evidence_rng)
+                    self._evidence_ready = True
+                if self._evidence_ready and post.exhausted and not ev.exhausted:
+                    self._refill_search()
             self._pending_failures_m, self._pending_observations = [], []
 
     @property
@@ -1056,8 +1054,7 @@ class ContactPimPolicy(PimPolicy):
         ins, non = np.flatnonzero(ev.all_insertable), np.flatnonzero(~ev.all_insertable)
         f = post.uninsertable_fraction
         n_non = round(post.num_samples * f / (1.0 - f)) if len(non) else 0
-        keep = np.concatenate([self.rng.choice(ins, post.num_samples), self.rng.choice(non, n_non) if n_non else []])
-        keep = keep.astype(int)
+        keep = np.concatenate([self.rng.choice(ins, post.num_samples), self.rng.choice(non, n_non)])
         post.all_e, post.all_d = ev.all_e[keep].copy(), ev.all_d[keep].copy()
         post.all_log_lik, post.all_insertable = ev.all_log_lik[keep].copy(), ev.all_insertable[keep].copy()
         post._publish()

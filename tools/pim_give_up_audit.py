@@ -14,12 +14,14 @@ from the task generator, and InsertableMask against the tasks' own insertability
 import argparse
 import dataclasses
 import json
+import sys
 
 import numpy as np
 
 from drake_insert.cell.components import pin_tolerances_m
 from drake_insert.cell.parts import PartFootprint
 from drake_insert.common.files import WriteAtomically
+from drake_insert.common.validation import ScenarioError
 from drake_insert.episode.tasks import RunTask, SampleTasks, TaskWrenchModel
 from drake_insert.scenario import LoadScenario
 from drake_insert.systems.pim.contact import InsertableMask
@@ -118,8 +120,12 @@ def main() -> None:
     parser.add_argument("--class-prior-tasks", type=int, default=0, help="check the class prior on this many tasks")
     parser.add_argument("--json", metavar="OUT.json")
     args = parser.parse_args()
-    overrides = list(args.set) + ([f"component.footprint={PartFootprint(args.part)}"] if args.part else [])
-    scenario = LoadScenario(args.scenario, overrides)
+    try:
+        overrides = list(args.set) + ([f"component.footprint={PartFootprint(args.part)}"] if args.part else [])
+        scenario = LoadScenario(args.scenario, overrides)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
     if args.class_prior_tasks:
         check = CheckClassPrior(scenario, args.class_prior_tasks, args.seed)
         if args.json:

@@ -22,6 +22,7 @@ import numpy as np
 
 from drake_insert.cell.components import tolerance_m
 from drake_insert.common.files import WriteAtomically
+from drake_insert.common.validation import ScenarioError
 from drake_insert.episode.tasks import SampleTasks, TaskWrenchModel
 from drake_insert.scenario import LoadScenario
 from drake_insert.systems.pim.contact import ContactPimPolicy
@@ -131,7 +132,11 @@ def main() -> None:
     if args.tasks < 1:
         print("error: --tasks: expected an integer >= 1", file=sys.stderr)
         sys.exit(2)
-    scenario = LoadScenario(args.scenario, args.set)
+    try:
+        scenario = LoadScenario(args.scenario, args.set)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
     rows = Trajectories(scenario, args.tasks, args.seed, pool=args.pool, feedback=args.feedback)
     key = args.statistic if args.feedback == "contact" else "p_insertable"
     levels = LEVELS["bayes_factor" if key == "bayes_factor" else args.feedback]

@@ -27,6 +27,7 @@ import numpy as np
 
 from drake_insert.cell.components import pin_tolerances_m
 from drake_insert.common.files import WriteAtomically
+from drake_insert.common.validation import ScenarioError
 from drake_insert.episode.tasks import RunTask, SampleTasks, TaskWrenchModel
 from drake_insert.scenario import LoadScenario
 from drake_insert.systems.pim.api import Proposal
@@ -67,12 +68,17 @@ def main() -> None:
     if args.tasks < 1:
         print("error: --tasks: expected an integer >= 1", file=sys.stderr)
         sys.exit(2)
-    scenario = LoadScenario(args.scenario, args.set)
+    try:  # bad input: one line, before any work
+        scenario = LoadScenario(args.scenario, args.set)
+        variant = LoadScenario(args.scenario, args.set + args.variant).pim if args.variant else None
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
     delta = pin_tolerances_m(scenario.component, scenario.board)
     clock = time.perf_counter if args.clock == "wall" else time.process_time
     configs = {f: dataclasses.replace(scenario.pim, feedback=f) for f in ("binary", "contact")}
-    if args.variant:
-        configs["variant"] = dataclasses.replace(LoadScenario(args.scenario, args.set + args.variant).pim, feedback="contact")
+    if variant is not None:
+        configs["variant"] = dataclasses.replace(variant, feedback="contact")
     policies = {
         f: _Timed(MakePolicy("pim", scenario, config), clock, cProfile.Profile() if args.profile else None)
         for f, config in configs.items()

@@ -10,11 +10,13 @@ reads SIA's and the contact monitor's internal state.
 
 import argparse
 import json
+import sys
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from drake_insert.cell.parts import PartFootprint
+from drake_insert.common.validation import ScenarioError
 from drake_insert.episode.run import BuildInsertionDiagram
 from drake_insert.parameters import ApplyParams, LoadParams
 from drake_insert.scenario import DEFAULT_SCENARIO, LoadScenario
@@ -29,9 +31,13 @@ parser.add_argument("--t1", type=float, required=True)
 parser.add_argument("--json", default=None)
 args = parser.parse_args()
 T0, T1 = args.t0, args.t1
-scenario = LoadScenario(str(DEFAULT_SCENARIO), [f"component.footprint={PartFootprint(args.part)}"])
-if args.params:
-    scenario = ApplyParams(scenario, LoadParams(args.params))
+try:  # bad input: one line, before any work
+    scenario = LoadScenario(str(DEFAULT_SCENARIO), [f"component.footprint={PartFootprint(args.part)}"])
+    if args.params:
+        scenario = ApplyParams(scenario, LoadParams(args.params))
+except ScenarioError as e:
+    print(f"error: {e}", file=sys.stderr)
+    sys.exit(2)
 print(
     f"threshold {scenario.sia.collision_threshold_N} N, F/T {scenario.ft_sensor.rate_hz} Hz, step {scenario.plant.time_step} s",
 )

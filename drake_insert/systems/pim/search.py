@@ -271,13 +271,18 @@ class GreedyReferencePolicy(_PosteriorPolicy):
             p = self.posterior.grid_success_probability_yaw(
                 self.grid_origin_m, self.grid_spacing_m, self.grid_shape, self.grid_yaw_rad
             )
-            best = np.argwhere(p == p.max())  # (yaw, i, j) indices
-            middle = best[np.argmin(np.sum((best - best.mean(axis=0)) ** 2, axis=1))]
+            middle = _PlateauMiddle(p)  # (yaw, i, j)
             xy = self.grid_origin_m + middle[1:] * self.grid_spacing_m
             pose = np.append(xy, self.grid_yaw_rad[middle[0]])
             return pose, float(self.posterior.success_probability(pose))
         p = self.posterior.grid_success_probability(self.grid_origin_m, self.grid_spacing_m, self.grid_shape)
-        best = np.argwhere(p == p.max())
-        middle = best[np.argmin(np.sum((best - best.mean(axis=0)) ** 2, axis=1))]
-        xy = self.grid_origin_m + middle * self.grid_spacing_m
+        xy = self.grid_origin_m + _PlateauMiddle(p) * self.grid_spacing_m
         return xy, float(self.posterior.success_probability(xy))
+
+
+def _PlateauMiddle(p: np.ndarray) -> np.ndarray:
+    """The index of p's maximum nearest the mean of all its maxima: the middle of the best
+    plateau rather than its edge."""
+    best = np.argwhere(p == p.max())
+    middle: np.ndarray = best[np.argmin(np.sum((best - best.mean(axis=0)) ** 2, axis=1))]
+    return middle

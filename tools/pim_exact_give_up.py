@@ -75,7 +75,8 @@ class Bank:
     ):
         rng = np.random.default_rng(seed)
         delta = float(np.max(model.delta_m))
-        parts: dict[bool, list[tuple[np.ndarray, np.ndarray]]] = {True: [], False: []}
+        # Per class: (e, tips, number of bent pins) of each chunk, kept as float32 tips.
+        parts: dict[bool, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {True: [], False: []}
         need = {True: num_insertable, False: num_non_insertable}
         self.num_prior_draws = 0
         while (need[True] > 0 or need[False] > 0) and self.num_prior_draws < max_draws:
@@ -85,29 +86,31 @@ class Bank:
             for cls in (True, False):
                 rows = np.flatnonzero(ins == cls)[: max(0, need[cls])]
                 if len(rows):
-                    parts[cls].append((e[rows], d[rows]))
+                    bent = (d[rows, :, 0] != 0.0) | (d[rows, :, 1] != 0.0)
+                    order = np.argsort(~bent, axis=1, kind="stable")  # bent pins first
+                    d_rows = np.take_along_axis(d[rows], order[..., None], axis=1)
+                    parts[cls].append((e[rows], model.tip_offsets(e[rows], d_rows), bent.sum(axis=1)))
                     need[cls] -= len(rows)
         if need[True] > 0 or need[False] > 0:
             raise ValueError(f"Bank: fewer than the requested draws of a class in {max_draws} prior draws")
-        e = np.concatenate([p[0] for cls in (True, False) for p in parts[cls]])
-        d = np.concatenate([p[1] for cls in (True, False) for p in parts[cls]])
-        bent = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)
-        order = np.argsort(~bent, axis=1, kind="stable")
-        d = np.take_along_axis(d, order[..., None], axis=1)
-        self.board_error_m = e
-        self.tips = model.tip_offsets(e, d)
-        self.num_bent = bent.sum(axis=1)
-        self.insertable = np.arange(len(e)) < num_insertable
+        chunks = parts[True] + parts[False]
+        self.board_error_m = np.concatenate([p[0] for p in chunks])
+        self.tips = np.concatenate([p[1] for p in chunks])
+        self.num_bent = np.concatenate([p[2] for p in chunks])
+        self.insertable = np.arange(len(self.tips)) < num_insertable
         self.num_insertable, self.num_non_insertable = num_insertable, num_non_insertable
         self.delta2 = model.delta2_per_pin(self.tips.shape[1], self.tips.dtype)
 
-    def misses(self, index: np.ndarray, pose_m: np.ndarray) -> np.ndarray:
+    def misses(self, index: np.ndarray, pose_m: np.ndarray, chunk: int = 1_000_000) -> np.ndarray:
         """(len(index), K) whether each pin tip of the draws misses its hole at the pose, in
         ToleranceModel.feasible's arithmetic (float32), so "no pin misses" is its feasible."""
         xy = np.asarray(pose_m, dtype=self.tips.dtype)
-        c = self.tips[index]
-        dx, dy = xy[0] + c[..., 0], xy[1] + c[..., 1]
-        return np.asarray(dx * dx + dy * dy > self.delta2)
+        out = np.empty((len(index), self.tips.shape[1]), bool)
+        for start in range(0, len(index), chunk):
+            c = self.tips[index[start : start + chunk]]
+            dx, dy = xy[0] + c[..., 0], xy[1] + c[..., 1]
+            out[start : start + chunk] = dx * dx + dy * dy > self.delta2
+        return out
 
     def bayes_factor(self, index: np.ndarray) -> tuple[float, int, int]:
         """B = (consistent insertable / bank insertable) / (consistent non-insertable / bank
@@ -159,6 +162,7 @@ class ExactGreedy:
         patterns = np.zeros((len(everything), k), np.int32) if observation == "which_pins" else None
         self.root = Node(everything, patterns, 1.0, bank.num_insertable, bank.num_non_insertable)
         self.num_proposals_computed = 0
+        self.num_refined = 0  # grid refinements (no grid point fitted any draw)
         self.proposal_time_s = 0.0
 
     def propose(self, node: Node) -> tuple[np.ndarray, float] | None:
@@ -171,14 +175,23 @@ class ExactGreedy:
         kp = min(self.bank.tips.shape[1], int(self.bank.num_bent[ins].max()) + 1)
         tips = self.bank.tips[ins, :kp]
         centres = -tips[:, 0].astype(float)  # every feasible pose is within delta of pin 0's hole
-        lo = np.floor((centres.min(axis=0) - self.delta_m) / self.spacing_m) - 1
-        hi = np.ceil((centres.max(axis=0) + self.delta_m) / self.spacing_m) + 1
         post = self.greedy.posterior
         post.board_error_m, post.tip_offsets_m, post.exhausted = self.bank.board_error_m[ins], tips, False
         post.failed_xy_m = np.zeros((0, 2))
-        self.greedy.grid_origin_m = lo * self.spacing_m
-        self.greedy.grid_shape = (int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1)
-        proposal = self.greedy.propose()
+        # A draw whose feasible region holds no grid point (a near-empty intersection of
+        # discs) is not fitted by any proposal on the grid: where no grid point fits any
+        # draw, the grid is refined (to 1/16 of the spacing) rather than proposing a pose
+        # that fits none of them.
+        for refine in range(5):
+            spacing = self.spacing_m / 2**refine
+            lo = np.floor((centres.min(axis=0) - self.delta_m) / spacing) - 1
+            hi = np.ceil((centres.max(axis=0) + self.delta_m) / spacing) + 1
+            self.greedy.grid_spacing_m, self.greedy.grid_origin_m = spacing, lo * spacing
+            self.greedy.grid_shape = (int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1)
+            proposal = self.greedy.propose()
+            if proposal.success_probability > 0:
+                break
+            self.num_refined += 1
         share = node.num_insertable / (node.num_insertable + node.num_non_insertable)
         node.proposal = (np.asarray(proposal.xy_m, float).copy(), float(proposal.success_probability) * share)
         self.num_proposals_computed += 1
@@ -387,6 +400,7 @@ def main() -> None:
             "max_trials": MAX_TRIALS,
             "levels": summaries,
             "insertable_tasks_cut_short": exhausted,
+            "grid_refinements": policy.num_refined,
             "trajectories": sorted(rows_by_index.values(), key=lambda r: r["task"]),
         }
         WriteAtomically(args.json, (json.dumps(out) + "\n").encode())

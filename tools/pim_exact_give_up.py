@@ -55,6 +55,7 @@ from drake_insert.systems.pim.search import GreedyReferencePolicy
 
 LEVELS = (0.002, 0.005, 0.01, 0.02, 0.05)
 OBSERVATIONS = ("which_pins", "binary")
+TARGET_ATTEMPTS = 8  # issue #14's "give up in <= 8 attempts"
 FEW_DRAWS = 30  # fewer consistent non-insertable draws than this: the bank's resolution limit
 MAX_TRIALS = 20
 
@@ -181,7 +182,9 @@ class ExactGreedy:
         # A draw whose feasible region holds no grid point (a near-empty intersection of
         # discs) is not fitted by any proposal on the grid: where no grid point fits any
         # draw, the grid is refined (to 1/16 of the spacing) rather than proposing a pose
-        # that fits none of them.
+        # that fits none of them. If even that grid fits none (a region below 1.25 um), the
+        # pose fits no draw, its failure changes no count, and the task runs out its attempts
+        # at a constant B (seen once, after B had fallen below every level).
         for refine in range(5):
             spacing = self.spacing_m / 2**refine
             lo = np.floor((centres.min(axis=0) - self.delta_m) / spacing) - 1
@@ -291,6 +294,7 @@ def Summary(rows_all: list[dict], rows_non: list[dict], level: float, key: str) 
         "non_insertable_tasks": len(rows_non),
         "non_insertable_given_up_rate": mean(gn),
         "mean_attempts_to_give_up": mean(nn[gn]),
+        "non_insertable_given_up_within_target_rate": mean(gn & (nn <= TARGET_ATTEMPTS)),
         "mean_attempts_non_insertable_capped": mean(nn),
         "at_give_up_median_consistent_insertable": median([x[0] for x in left_non]),
         "at_give_up_median_consistent_non_insertable": median([x[1] for x in left_non]),
@@ -315,21 +319,44 @@ def ChooseTasks(scenario: Scenario, num_tasks: int, num_non_insertable: int, see
 
 def Table(summaries: list[dict], observation: str) -> str:
     lines = [
-        f"| observation | give up when | level | non-insertable given up within {MAX_TRIALS} | attempts to give up "
+        f"| observation | give up when | level | non-insertable given up within {MAX_TRIALS} "
+        f"| within {TARGET_ATTEMPTS} | attempts to give up "
         "| false give-ups | success % | attempts (successes) | capped | consistent draws at the non-insertable "
         f"give-ups: median insertable / non-insertable; give-ups on < {FEW_DRAWS} non-insertable |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for t in summaries:
         lines.append(
             f"| {observation} | {RULES[t['rule']]} | {t['level']} | {100 * t['non_insertable_given_up_rate']:.1f} % "
-            f"(of {t['non_insertable_tasks']}) | {t['mean_attempts_to_give_up']:.2f} "
+            f"(of {t['non_insertable_tasks']}) | {100 * t['non_insertable_given_up_within_target_rate']:.1f} % "
+            f"| {t['mean_attempts_to_give_up']:.2f} "
             f"| {100 * t['false_give_up_rate']:.1f} % ({t['false_give_ups']} of {t['insertable_tasks']}) "
             f"| {100 * t['success_rate']:.1f} | {t['mean_attempts_success']:.2f} | {t['mean_attempts_capped']:.2f} "
             f"| {t['at_give_up_median_consistent_insertable']:.0f} / {t['at_give_up_median_consistent_non_insertable']:.0f}; "
             f"{t['give_ups_with_few_non_insertable_draws']} |"
         )
     return "\n".join(lines)
+
+
+def BayesFactorByFailures(rows: list[dict]) -> list[dict]:
+    """Per number of failures k: over the tasks with at least k failures, the median B and
+    the median consistent counts after the k-th (binary: one history, the same for all)."""
+    out = []
+    for k in range(1, MAX_TRIALS + 1):
+        reached = [r for r in rows if len(r["bayes_factor"]) >= k]
+        if not reached:
+            break
+        b = [r["bayes_factor"][k - 1] for r in reached]
+        out.append(
+            {
+                "failures": k,
+                "tasks": len(reached),
+                "median_bayes_factor": float(np.median(np.nan_to_num(b, nan=0.0))),
+                "median_consistent_insertable": float(np.median([r["num_insertable"][k - 1] for r in reached])),
+                "median_consistent_non_insertable": float(np.median([r["num_non_insertable"][k - 1] for r in reached])),
+            }
+        )
+    return out
 
 
 def _Fail(message: str) -> None:
@@ -377,6 +404,18 @@ def main() -> None:
     rows_non = [rows_by_index[i] for i, _ in non_only] if non_only else [r for r in rows_all if not r["insertable"]]
     summaries = [Summary(rows_all, rows_non, level, key) for key in RULES for level in LEVELS]
     print(Table(summaries, args.observation))
+    by_failures = BayesFactorByFailures(rows_non)
+    print(
+        "\nnon-insertable tasks after k failures, over those the bank follows that far: "
+        "median B (median consistent insertable / non-insertable; tasks)"
+    )
+    print(
+        "; ".join(
+            f"{f['failures']}: {f['median_bayes_factor']:.3g} ({f['median_consistent_insertable']:.0f} / "
+            f"{f['median_consistent_non_insertable']:.0f}; {f['tasks']} tasks)"
+            for f in by_failures
+        )
+    )
     exhausted = sum(r["bank_exhausted"] for r in rows_all if r["insertable"])
     print(
         f"\nbank: {bank.num_insertable} insertable and {bank.num_non_insertable} non-insertable draws "
@@ -399,6 +438,7 @@ def main() -> None:
             "bank_seed": args.bank_seed,
             "max_trials": MAX_TRIALS,
             "levels": summaries,
+            "non_insertable_by_failures": by_failures,
             "insertable_tasks_cut_short": exhausted,
             "grid_refinements": policy.num_refined,
             "trajectories": sorted(rows_by_index.values(), key=lambda r: r["task"]),

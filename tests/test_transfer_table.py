@@ -58,18 +58,29 @@ def test_fewer_fine_tune_tasks_are_insertable_on_the_tight_header_than_on_the_di
     assert 0 <= header < dip8 <= 25
 
 
-def test_every_part_has_its_six_rows_and_a_missing_run_is_a_dash(tmp_path):
+def test_every_part_has_its_four_rows_in_each_table_and_a_missing_run_is_a_dash(tmp_path):
     summary = {"episodes": 10, "insertable": 10, "successes_insertable": 9, "mean_attempts_success": 3.0}
     summary |= {"peak_contact_force_N": 3.1, "time_above_5N_s_max": 0.0, "collisions_undetected": 0}
     (tmp_path / "transfer_episodes_family12x8_rj45.json").write_text(json.dumps({"parts": {"rj45": {"summary": summary}}}))
     bench = {"insertable_tasks": 30, "success_rate": 0.9, "false_give_up_rate": 0.05, "mean_attempts_success": 4.0}
     bench["mean_reward_eq6"] = -12.5
     (tmp_path / "transfer_pim_bench_finetuned_rj45.json").write_text(json.dumps({"tasks": 40, "policies": {"pim": bench}}))
-    text, data = transfer_table.Table(tmp_path)
-    body = text.splitlines()[2:]
-    assert len(body) == 6 * len(PartNames())  # four sets, two of them also with the evidence give-up
-    rj45 = {line.split(" | ")[1]: line for line in body if line.startswith("| rj45 |")}
-    assert "| 9/10 | 3.00 | 3.10 | 0.000 | 0 |" in rj45["family-learned"]
-    assert "| 30 / 40 | 90.0 | 5.0 | 4.00 | -12.50 | – |" in rj45["fine-tuned"]
+    bench_ev = dict(bench, false_give_up_rate=0.0)
+    (tmp_path / "transfer_pim_bench_finetuned_evidence_rj45.json").write_text(
+        json.dumps({"tasks": 40, "policies": {"pim": bench_ev}})
+    )
+    tables = {sets: transfer_table.Table(tmp_path, sets) for sets in (transfer_table.SETS_BEFORE, transfer_table.SETS_EVIDENCE)}
+    for text, _ in tables.values():
+        assert len(text.splitlines()[2:]) == 4 * len(PartNames())
+    rows = {
+        sets: {line.split(" | ")[1]: line for line in text.splitlines()[2:] if line.startswith("| rj45 |")}
+        for sets, (text, _) in tables.items()
+    }
+    before, evidence = rows[transfer_table.SETS_BEFORE], rows[transfer_table.SETS_EVIDENCE]
+    assert "| 9/10 | 3.00 | 3.10 | 0.000 | 0 |" in before["family-learned"]
+    assert "| 30 / 40 | 90.0 | 5.0 | 4.00 | -12.50 | – |" in before["fine-tuned"]
+    assert "| 30 / 40 | 90.0 | 0.0 | 4.00 | -12.50 | – |" in evidence["fine-tuned"]
+    assert "| – / – | – |" in evidence["family-learned"]  # its episodes belong to the other give-up
+    data = tables[transfer_table.SETS_BEFORE][1]
     assert data["rj45"]["default"] == {"pim_bench": None, "episodes": None}
-    assert data["rj45"]["transferred_ev"] == {"pim_bench": None, "episodes": None}
+    assert tables[transfer_table.SETS_EVIDENCE][1]["rj45"]["transferred_ev"] == {"pim_bench": None, "episodes": None}

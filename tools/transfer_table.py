@@ -1,7 +1,9 @@
 """The transfer tables of docs/TRANSFER.md from the saved runs in docs/figures: one row per
 part and parameter set (default, transferred, family-learned, fine-tuned), PIM on the
-geometric simulator beside the full-physics episodes, and one row per part's fine-tune
-(its CMA-ES generations and the set it found). A run that is missing is a dash.
+geometric simulator beside the full-physics episodes, once with the give-up of the current
+defaults (the evidence population) and once with the give-up before it; then one row per
+part's fine-tune (its CMA-ES generations and the set it found). A run that is missing is a
+dash.
 
     python tools/transfer_table.py [--figures docs/figures] [--json OUT.json]
 """
@@ -17,10 +19,14 @@ from drake_insert.cell.parts import PartFootprint, PartNames
 
 # "_ev": the same parameters with the give-up's Bayes factor from PIM's evidence population
 # (pim.give_up_evidence_samples, the default since a01e099); the others ran the give-up before it.
-SETS = ("default_ev", "transferred_ev", "default", "transferred", "family", "finetuned")
+# The first table: the current give-up; the second: the give-up before it.
+SETS_EVIDENCE = ("default_ev", "transferred_ev", "family_ev", "finetuned_ev")
+SETS_BEFORE = ("default", "transferred", "family", "finetuned")
 LABEL = {
-    "default_ev": "**default, evidence give-up**",
-    "transferred_ev": "**transferred, evidence give-up**",
+    "default_ev": "default",
+    "transferred_ev": "transferred",
+    "family_ev": "family-learned",
+    "finetuned_ev": "fine-tuned",
     "default": "default",
     "transferred": "transferred",
     "family": "family-learned",
@@ -30,6 +36,7 @@ LABEL = {
 ALL_PARTS_PIM_BENCH = {
     "default_ev": "parts_pim_bench_contact_evidence.json",
     "transferred_ev": "transfer_pim_bench_transferred_evidence_all300.json",
+    "family_ev": "transfer_pim_bench_family12x8_evidence_all300.json",
     "default": "parts_pim_bench_contact_bf0005.json",  # Table I defaults (docs/PARTS.md)
     "transferred": "transfer_pim_bench_transferred_all300.json",
     "family": "transfer_pim_bench_family12x8_all300.json",  # the 12 x 8 `pim` phase's set
@@ -38,6 +45,8 @@ ALL_PARTS_PIM_BENCH = {
 TAG = {
     "default_ev": "default_evidence",
     "transferred_ev": "transferred_evidence",
+    "family_ev": "family12x8_evidence",
+    "finetuned_ev": "finetuned_evidence",
     "default": "default",
     "transferred": "transferred",
     "family": "family12x8",
@@ -137,7 +146,7 @@ def _num(v, f: str = ".2f") -> str:
     return "–" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, f)
 
 
-def Table(figures: Path) -> tuple[str, dict]:
+def Table(figures: Path, sets: tuple[str, ...]) -> tuple[str, dict]:
     lines = [
         "| part | parameters | insertable / tasks | success % (insertable) | false give-up % | attempts (success) "
         "| reward eq. (6) | episodes: success / insertable | attempts (success) | peak force N | time above 5 N s "
@@ -146,7 +155,7 @@ def Table(figures: Path) -> tuple[str, dict]:
     ]
     out: dict = {}
     for name in PartNames():
-        for which in SETS:
+        for which in sets:
             bench, episodes = PimBenchRow(figures, name, which), EpisodesRow(figures, name, which)
             out.setdefault(name, {})[which] = {"pim_bench": bench, "episodes": episodes}
             b = bench or {}
@@ -196,13 +205,17 @@ def main() -> None:
     parser.add_argument("--figures", default="docs/figures")
     parser.add_argument("--json")
     args = parser.parse_args()
-    text, data = Table(Path(args.figures))
+    text, data = Table(Path(args.figures), SETS_EVIDENCE)
+    before_text, before_data = Table(Path(args.figures), SETS_BEFORE)
     fine_text, fine_data = FineTuneTable(Path(args.figures))
     print(text)
     print()
+    print(before_text)
+    print()
     print(fine_text)
     if args.json:
-        Path(args.json).write_text(json.dumps({"parts": data, "finetunes": fine_data}, indent=2) + "\n")
+        tables = {"parts": data, "parts_give_up_before_evidence": before_data, "finetunes": fine_data}
+        Path(args.json).write_text(json.dumps(tables, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -47,10 +48,8 @@ from drake_insert.cell.contact_observation import (
     ComponentLeverArm_m,
     ContactModelConfig,
     ContactObservation,
-    CopLogDensity,
     CopNoiseStd_m,
     FirstContacts,
-    PredictedCop,
     TipHeights_m,
 )
 from drake_insert.systems.pim.api import Proposal
@@ -59,12 +58,12 @@ from drake_insert.systems.pim.posterior import TolerancePosterior
 from drake_insert.systems.pim.search import PimPolicy, PoseProposal
 
 
-def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np.ndarray:
+def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray, bent: np.ndarray | None = None) -> np.ndarray:
     """(N,) whether some pose fits every pin of each sample (N, K, 2) of pin offsets d:
     the discs of radius delta (or delta_k, (K,)) about the points d_k (straight pins all at
     0) intersect. A non-empty intersection of discs contains a disc centre or a pairwise
     intersection point of two circles, so those candidates are tested against every disc
-    (vectorized)."""
+    (vectorized). `bent` (N, K): which pins are bent (d_k != 0), when the caller has it."""
     uniform = delta_m if isinstance(delta_m, float) else UniformTolerance(delta_m)
     if uniform is None:
         return _InsertableMaskPerPin(np.asarray(pin_offsets_m, float), np.asarray(delta_m, float))
@@ -72,23 +71,28 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np
     d = np.asarray(pin_offsets_m, float)
     n, k = d.shape[:2]
     out = np.ones(n, dtype=bool)
-    bent = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)
-    nb = bent.sum(axis=1)
-    rho = _Norm2(d)
-    # At most one bent pin (and a straight one): the two points are rho apart.
-    single = nb <= 1
-    if k > 1:
-        out[single] = (rho[single].max(axis=1, initial=0.0) <= 2.0 * delta_m + 1e-15) | (nb[single] == 0)
-    many = np.flatnonzero(~single if k > 1 else np.zeros(n, bool))
+    if k <= 1 or n == 0:  # one pin always fits
+        return out
+    if bent is None:
+        bent = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)
+    nb = np.count_nonzero(bent, axis=1)
+    # One bent pin (and a straight one): the two points are rho apart (no bent pin: 0 fits).
+    one = np.flatnonzero(nb == 1)
+    if len(one):
+        x, y = d[one, np.argmax(bent[one], axis=1)].T
+        out[one] = np.sqrt(x * x + y * y) <= 2.0 * delta_m + 1e-15  # _Norm2
     # Two bent pins and a straight one (the common case): the points 0, a, b fit in a
     # circle of radius delta iff the smallest enclosing circle of the triangle does: half
     # the longest side if the triangle is not acute, else its circumradius.
-    two = many[(nb[many] == 2) & (k > 2)]
-    if len(two):
-        order2 = np.argsort(~bent[two], axis=1, kind="stable")[:, :2]
-        a, b = d[two[:, None], order2].transpose(1, 0, 2)
-        out[two] = _TriangleEnclosingRadius(np.zeros_like(a), a, b) <= delta_m * (1.0 + 1e-9) + 1e-15
-        many = many[~((nb[many] == 2) & (k > 2))]
+    many_mask = nb >= 2 if k == 2 else nb >= 3
+    if k > 2:
+        two = np.flatnonzero(nb == 2)
+        if len(two):
+            b2 = bent[two]
+            a = d[two, np.argmax(b2, axis=1)]  # the first bent pin, then the second
+            b = d[two, k - 1 - np.argmax(b2[:, ::-1], axis=1)]
+            out[two] = _TriangleEnclosingRadiusAt0(a, b) <= delta_m * (1.0 + 1e-9) + 1e-15
+    many = np.flatnonzero(many_mask)
     if len(many) == 0:
         return out
     # Samples with the same number of bent pins together: each group tests only its own
@@ -100,8 +104,9 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray) -> np
         # Few samples: one group of the most points, the others' lists padded with more
         # straight pins (repeats of the point 0 add no disc, no candidate and no distance
         # that is not already there), so every answer is the group's.
-        m_of = np.full(len(many), top)
-    for m in np.unique(m_of) if len(many) * top**3 > INSERTABLE_MASK_MERGE_POINTS else [top]:
+        out[many] = _DiscsShareAPoint(d[many], bent[many], top, delta_m)
+        return out
+    for m in np.unique(m_of):
         rows = many[m_of == m]
         chunks = max(1, math.ceil(len(rows) * 2 * m**3 / INSERTABLE_MASK_CHUNK_POINTS))
         for chunk in np.array_split(rows, chunks) if chunks > 1 else [rows]:
@@ -119,6 +124,16 @@ def _Norm2(v: np.ndarray) -> np.ndarray:
 def _AtLeastTwo(rows: np.ndarray) -> np.ndarray:
     """rows, with its one row twice when there is only one (see ContactPosterior._log_lik)."""
     return np.repeat(rows, 2) if len(rows) == 1 else rows
+
+
+def _AnyAlongLast(flags: np.ndarray) -> np.ndarray:
+    """flags.any(axis=-1) for booleans (..., K); with K of 2, 4 or 8 (and contiguous), as one
+    integer per row (numpy's reductions over a short last axis are slow)."""
+    k = flags.shape[-1]
+    if k in (2, 4, 8) and flags.flags.c_contiguous:
+        any_set: np.ndarray = flags.view(f"u{k}")[..., 0] != 0
+        return any_set
+    return cast(np.ndarray, flags.any(axis=-1))
 
 
 INSERTABLE_MASK_CHUNK_POINTS = 4_000_000  # candidate-pin distances per vectorized chunk
@@ -283,32 +298,37 @@ def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -
     """(n,) InsertableMask's general case for samples (n, K, 2) with at most m - 1 bent pins
     each: the bent pins, then straight ones (0), m points in all. Cheap tests first: the
     bounding box's centre within delta of every point (yes), two points more than 2 delta
-    apart (no); the rest by the candidates (disc centres, pairwise circle crossings)."""
-    order = np.argsort(~bent, axis=1, kind="stable")
-    pts = d[np.arange(len(d))[:, None], order[:, :m]]  # (n, m, 2)
+    apart (no); the rest by the candidates (disc centres, pairwise circle crossings). On
+    per-axis (n, m) arrays: the sums of squares over the 2 axes written out."""
+    order = np.argsort(~bent, axis=1, kind="stable")[:, :m]
+    pts = d[np.arange(len(d))[:, None], order]  # (n, m, 2)
+    px, py = pts[..., 0], pts[..., 1]
     tol = delta_m * delta_m * (1.0 + 1e-9) + 1e-24
-    centre = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
-    yes = np.all(np.sum((pts - centre[:, None, :]) ** 2, axis=-1) <= tol, axis=1)
-    pair2 = np.sum((pts[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1)  # (n, m, m)
+    gx = px - (0.5 * (px.min(axis=1) + px.max(axis=1)))[:, None]
+    gy = py - (0.5 * (py.min(axis=1) + py.max(axis=1)))[:, None]
+    yes = np.all(gx * gx + gy * gy <= tol, axis=1)
+    dx, dy = px[:, :, None] - px[:, None, :], py[:, :, None] - py[:, None, :]
+    pair2 = dx * dx + dy * dy  # (n, m, m)
     no = np.any(pair2.reshape(len(pts), -1) > 4.0 * tol, axis=1)
-    out: np.ndarray = np.array(yes, dtype=bool)
+    out: np.ndarray = yes.copy()
     hard = np.flatnonzero(~yes & ~no)
     if len(hard) == 0:
         return out
-    pts, m = pts[hard], pts.shape[1]
+    px, py = px[hard], py[hard]
     centre_ok = np.all(pair2[hard] <= tol, axis=2).any(axis=1)
     i, j = _PairIndices(m)
-    a, b = pts[:, i], pts[:, j]  # (n, P, 2)
-    mid = 0.5 * (a + b)
-    ab = b - a
-    dist2 = np.sum(ab * ab, axis=-1)
+    ax, ay, bx, by = px[:, i], py[:, i], px[:, j], py[:, j]  # (n, P)
+    mx, my = 0.5 * (ax + bx), 0.5 * (ay + by)
+    abx, aby = bx - ax, by - ay
+    dist2 = abx * abx + aby * aby
     h2 = delta_m * delta_m - 0.25 * dist2
     valid = (h2 >= 0) & (dist2 > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        perp = np.stack([-ab[..., 1], ab[..., 0]], axis=-1) * (np.sqrt(np.maximum(h2, 0.0)) / np.sqrt(dist2))[..., None]
-    cands = np.concatenate([mid + perp, mid - perp], axis=1)  # (n, 2P, 2)
-    cvalid = np.concatenate([valid, valid], axis=1)
-    inside = np.all(np.sum((cands[:, :, None, :] - pts[:, None, :, :]) ** 2, axis=-1) <= tol, axis=2) & cvalid
+        f = np.sqrt(np.maximum(h2, 0.0)) / np.sqrt(dist2)
+        ux, uy = -aby * f, abx * f  # the half-chord perpendicular to ab
+    cx = np.concatenate([mx + ux, mx - ux], axis=1)[:, :, None] - px[:, None, :]  # (n, 2P, m)
+    cy = np.concatenate([my + uy, my - uy], axis=1)[:, :, None] - py[:, None, :]
+    inside = np.all(cx * cx + cy * cy <= tol, axis=2) & np.concatenate([valid, valid], axis=1)
     out[hard] = centre_ok | inside.any(axis=1)
     return out
 
@@ -372,12 +392,14 @@ def _PerPinDiscsShareAPoint(d: np.ndarray, bent: np.ndarray, delta_m: np.ndarray
     return shared
 
 
-def _TriangleEnclosingRadius(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """(N,) radius of the smallest circle enclosing the triangles (p, q, r), each (N, 2)."""
-    a2, b2, c2 = (np.sum((q - r) ** 2, -1), np.sum((r - p) ** 2, -1), np.sum((p - q) ** 2, -1))
+def _TriangleEnclosingRadiusAt0(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """_TriangleEnclosingRadius(0, a, b) to the last bit, on per-axis arrays (fewer calls)."""
+    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
+    ux, uy = ax - bx, ay - by
+    a2, b2, c2 = ux * ux + uy * uy, bx * bx + by * by, ax * ax + ay * ay
     longest2 = np.maximum(np.maximum(a2, b2), c2)
     not_acute = 2.0 * longest2 >= a2 + b2 + c2
-    cross = (q - p)[:, 0] * (r - p)[:, 1] - (q - p)[:, 1] * (r - p)[:, 0]
+    cross = ax * by - ay * bx
     with np.errstate(divide="ignore", invalid="ignore"):
         circum = np.sqrt(a2 * b2 * c2) / (2.0 * np.abs(cross))
     radius: np.ndarray = np.where(not_acute | (cross == 0), 0.5 * np.sqrt(longest2), circum)
@@ -423,6 +445,7 @@ class _CopTerms:
     cop: np.ndarray
     base_var: np.ndarray
     footprint_area_m2: float
+    tip_heights: bool = True  # whether FirstContacts can differ from the touching tips
 
 
 @dataclass
@@ -526,12 +549,13 @@ class ContactPosterior(TolerancePosterior):
         """The tolerance of the insertability test: one, or (K,) per pin."""
         return self.model.delta_m
 
-    def _insertable_mask(self, d: np.ndarray) -> np.ndarray:
+    def _insertable_mask(self, d: np.ndarray, bent: np.ndarray | None = None) -> np.ndarray:
         """The class of samples (N, K, 2): InsertableMask, or with yaw InsertableMaskWithYaw
-        (the socket may turn: a sample that fits only at another turn is insertable)."""
+        (the socket may turn: a sample that fits only at another turn is insertable).
+        `bent` (N, K): which pins are bent, when the caller has it."""
         if self.model.yaw:
             return InsertableMaskWithYaw(d, self._delta_m, self.nominal_pin_xy_m)
-        return InsertableMask(d, self._delta_m)
+        return InsertableMask(d, self._delta_m, bent)
 
     def _exchange_groups(self) -> list[np.ndarray]:
         """The pins that the prior and insertability treat alike (bendable, one delta_k):
@@ -795,7 +819,7 @@ class ContactPosterior(TolerancePosterior):
                 idx = np.flatnonzero(~safe & np.isfinite(lik_new) & (log_u < log_ratio + (tilt_best - tilt_old)))
                 cls_new = cls.copy()
                 if len(idx):
-                    cls_new[idx] = self._insertable_mask(d_new[idx])
+                    cls_new[idx] = self._insertable_mask(d_new[idx], ~straight_new[idx])
                 log_ratio = log_ratio + np.where(cls_new, tilt_ins, tilt_non) - tilt_old
                 accept = (log_u < log_ratio) & np.isfinite(lik_new) & np.isfinite(log_ratio)
                 tested = safe.copy()
@@ -861,29 +885,70 @@ class ContactPosterior(TolerancePosterior):
             dx_x = failed_xy_m[:, 0, None, None] + (d[..., 0] - e[:, 0:1])
             dx_y = failed_xy_m[:, 1, None, None] + (d[..., 1] - e[:, 1:2])
         touching = dx_x * dx_x + dx_y * dx_y > self.model.delta_m * self.model.delta_m
-        explained = touching.any(axis=2).all(axis=0)
-        out = np.where(explained, 0.0, -np.inf)
+        explained = _AnyAlongLast(touching).all(axis=0)
         if terms is None:
             terms = self._cop_terms(observations)
-        if terms.seen is not None and explained.any():
-            # The CoP's density only where every failure is explained (elsewhere the sum is
-            # -inf whatever it adds), on at least two rows: numpy's reductions over one row
-            # take another path, whose last bits differ from the population's.
-            rows = _AtLeastTwo(np.flatnonzero(explained))
-            pin_xy_S = self.nominal_pin_xy_m + d[rows]  # (R, K, 2)
-            seen_touching = touching if terms.all_seen else touching[terms.seen]
-            loaded = FirstContacts(seen_touching[:, rows], self.tip_height_m)
-            mean, spread = PredictedCop(pin_xy_S[None], loaded, self.contact)  # (F', R, 2), (F', R)
-            ll = CopLogDensity(terms.cop, terms.base_var, mean, spread, self.contact, terms.footprint_area_m2)
-            total = ll[0]
-            for term in ll[1:]:  # in failure order, as the sum over the population's axis 0
-                total = total + term
-            out[rows] = out[rows] + total
+        if terms.seen is None or not explained.any():
+            return np.where(explained, 0.0, -np.inf)
+        # The CoP's density where every failure is explained (elsewhere the sum is -inf
+        # whatever it adds): on every row when there are two or more (each row's terms are
+        # its own, to the last bit, so the others' are computed and dropped instead of
+        # gathering the explained ones), else on the row twice: numpy's reductions over one
+        # row take another path, whose last bits differ from the population's.
+        rows = slice(None) if len(e) >= 2 else _AtLeastTwo(np.flatnonzero(explained))
+        pin_xy_S = self.nominal_pin_xy_m + d[rows]  # (R, K, 2)
+        loaded = touching if terms.all_seen else touching[terms.seen]
+        loaded = loaded[:, rows]
+        if terms.tip_heights:
+            loaded = FirstContacts(loaded, self.tip_height_m)
+        ll = self._cop_log_density(pin_xy_S, loaded, terms)  # (F', R)
+        total = ll[0]
+        for term in ll[1:]:  # in failure order, as the sum over the population's axis 0
+            total = total + term
+        if len(e) >= 2:
+            return np.where(explained, 0.0 + total, -np.inf)
+        out = np.where(explained, 0.0, -np.inf)
+        out[rows] = out[rows] + total
         return out
 
     def _base_var(self, obs: ContactObservation) -> float:
         noise = CopNoiseStd_m(self.contact, obs.normal_force_N, obs.samples, self.lever_arm)
         return noise**2 + self.contact.model_error_m**2
+
+    @np.errstate(invalid="ignore", divide="ignore")  # rows without a loaded tip: nan, dropped by the caller
+    def _cop_log_density(self, pin_xy_S_m: np.ndarray, loaded: np.ndarray, terms: _CopTerms) -> np.ndarray:
+        """(F', R) the CoP's log-density of each observed failure for tips pin_xy_S (R, K, 2)
+        of which `loaded` (F', R, K) bear the load: CopLogDensity(cop, base_var,
+        *PredictedCop(pin_xy_S[None], loaded, contact)) to the last bit where every failure
+        of a row has a loaded tip, in fewer calls (the same operations on the same operands;
+        without their guards for a failure without one, whose rows are garbage here)."""
+        c = self.contact
+        s = np.where(loaded, pin_xy_S_m @ np.asarray(c.load_gradient_per_m, float), -np.inf)  # LoadWeights
+        top = s[..., 0].copy()
+        for k in range(1, s.shape[-1]):
+            np.maximum(top, s[..., k], out=top)
+        w = np.exp(np.subtract(s, top[..., None], out=s), out=s)
+        w /= np.sum(w, axis=-1, keepdims=True)
+        pin = pin_xy_S_m[None]
+        # PredictedCop's mean, einsum("...k,...kj->...j", w, pin), per axis: numpy sums the
+        # strided operand in pin order either way (the same bits), without the slow
+        # broadcast over the failures.
+        mean_x = np.einsum("...k,...k->...", w, pin[..., 0])
+        mean_y = np.einsum("...k,...k->...", w, pin[..., 1])
+        gap_x, gap_y = pin[..., 0] - mean_x[..., None], pin[..., 1] - mean_y[..., None]
+        gap_x *= gap_x
+        gap_y *= gap_y
+        spread2 = np.einsum("...k,...k->...", w, np.add(gap_x, gap_y, out=gap_x))
+        spread = np.sqrt(np.maximum(spread2, 0.0, out=spread2), out=spread2)
+        spread *= c.spread_fraction  # CopLogDensity
+        var = np.maximum(terms.base_var + spread * spread, 1e-16)
+        cop_x, cop_y = terms.cop[..., 0] - mean_x, terms.cop[..., 1] - mean_y
+        d2 = cop_x * cop_x + cop_y * cop_y
+        eps = c.outlier_probability
+        log_out = math.log(eps / terms.footprint_area_m2) if eps > 0 else -np.inf
+        log_gauss = -0.5 * d2 / var - np.log(2.0 * np.pi * var)
+        out: np.ndarray = np.logaddexp(math.log1p(-eps) + log_gauss, log_out)
+        return out
 
     def _history_log_lik(self, e: np.ndarray, d: np.ndarray, terms: _CopTerms | None = None) -> np.ndarray:
         return self._log_lik(e, d, self.failed_xy_m, self.observations, terms)
@@ -896,7 +961,8 @@ class ContactPosterior(TolerancePosterior):
         seen_obs = [obs for obs in observations if obs is not None]
         cop = np.array([obs.cop_xy_m for obs in seen_obs])[:, None, :]
         base_var = np.array([self._base_var(obs) for obs in seen_obs])[:, None]
-        return _CopTerms(seen, len(seen) == len(observations), cop, base_var, self.footprint_area_m2)
+        heights = self.tip_height_m is not None and bool(np.any(self.tip_height_m))
+        return _CopTerms(seen, len(seen) == len(observations), cop, base_var, self.footprint_area_m2, heights)
 
     def _guide_pins(self) -> np.ndarray | None:
         """(K,) probabilities of the pins a guided move bends: by the distance of their

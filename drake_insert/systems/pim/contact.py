@@ -121,21 +121,36 @@ def _Norm2(v: np.ndarray) -> np.ndarray:
     return norm
 
 
+def _GuideCdf(guide: np.ndarray) -> np.ndarray:
+    """The cumulative distribution of the guided move's pin, j ~ guide: rng.choice(K,
+    p=guide)'s draws by searchsorted, without its checks of p."""
+    cdf = np.cumsum(guide)
+    cdf /= cdf[-1]
+    return cdf
+
+
 def _AtLeastTwo(rows: np.ndarray) -> np.ndarray:
     """rows, with its one row twice when there is only one (see ContactPosterior._log_lik)."""
     return np.repeat(rows, 2) if len(rows) == 1 else rows
 
 
 def _AnyAlongLast(flags: np.ndarray) -> np.ndarray:
-    """flags.any(axis=-1) for booleans (..., K); with K of 2, 4 or 8 (and contiguous), as one
-    integer per row (numpy's reductions over a short last axis are slow)."""
+    """flags.any(axis=-1) for contiguous booleans (..., K): with K of 2, 4 or 8 as one
+    integer per row, with K a multiple of 8 as K / 8 integers OR-ed (numpy's reductions
+    over a short last axis are slow)."""
     k = flags.shape[-1]
-    if k in (2, 4, 8) and flags.flags.c_contiguous:
-        any_set: np.ndarray = flags.view(f"u{k}")[..., 0] != 0
-        return any_set
-    return cast(np.ndarray, flags.any(axis=-1))
+    if not flags.flags.c_contiguous or (k not in (2, 4) and k % 8 != 0) or k == 0:
+        return cast(np.ndarray, flags.any(axis=-1))
+    words = flags.view(f"u{min(k, 8)}")
+    any_set = words[..., 0].copy()
+    for i in range(1, words.shape[-1]):
+        any_set |= words[..., i]
+    return any_set != 0
 
 
+# Up to this many (failure, row, pin) elements of unexplained rows, the CoP's density is
+# computed on every row instead of gathering the explained ones (_log_lik).
+COP_GATHER_ELEMENTS = 1000
 INSERTABLE_MASK_CHUNK_POINTS = 4_000_000  # candidate-pin distances per vectorized chunk
 INSERTABLE_MASK_MERGE_POINTS = 100_000  # below this (samples x points³), one group for all
 
@@ -713,6 +728,7 @@ class ContactPosterior(TolerancePosterior):
         if len(bendable_pins) == 0:
             bendable_pins = np.arange(k)  # nothing bends: the pin moves redraw zeros
         can_guide = guide is not None and 0.0 < defects.p_bend < 1.0
+        guide_cdf = None if guide is None else _GuideCdf(guide)
         delta = self._delta_m
         delta_s = float(np.min(np.atleast_1d(delta)))  # the step scale: the tightest tolerance
         exchangeable = self.model.exchangeable
@@ -728,6 +744,8 @@ class ContactPosterior(TolerancePosterior):
         # Which pins of each sample are bent, carried from sweep to sweep (updated where a
         # move is accepted) instead of recomputed from d.
         bent_old = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)  # (n, k)
+        nb = np.count_nonzero(bent_old, axis=1)  # (n,) how many, carried the same way
+        e, d, lik, cls = e.copy(), d.copy(), lik.copy(), cls.copy()  # updated in place where accepted
         with np.errstate(divide="ignore", invalid="ignore"):  # ratios of proposals outside the prior: -inf
             for sweep in range(self.num_move_sweeps if sweeps is None else sweeps):
                 if distinct is not None and sweep >= self.min_move_sweeps and np.mean(distinct) >= 0.9:
@@ -753,7 +771,6 @@ class ContactPosterior(TolerancePosterior):
                     d_new[rebend, which[rebend], 1] = rho * np.sin(angle)
                 # 3: walk on one bent pin, chosen uniformly among the sample's bent pins (their
                 # number does not change, so the choice is symmetric).
-                nb = bent_old.sum(axis=1)
                 local = np.flatnonzero((kind == 3) & (nb > 0))
                 if len(local):
                     rank = (rng.random(len(local)) * nb[local]).astype(int)
@@ -777,26 +794,25 @@ class ContactPosterior(TolerancePosterior):
                         np.all(rho_new <= rho_max, axis=1), np.sum(np.log(rho_old) - np.log(rho_new), axis=1), -np.inf
                     )
                 moved_e = np.flatnonzero(is_walk | is_shift)
-                if len(moved_e):
-                    log_q[moved_e] += log_density(e_new[moved_e]) - log_density(e[moved_e])
+                if len(moved_e):  # the prior's ratio, new and old rows in one call (each row its own)
+                    both = log_density(np.concatenate([e_new[moved_e], e[moved_e]]))
+                    log_q[moved_e] += both[: len(moved_e)] - both[len(moved_e) :]
                 # 5: guided independence proposal.
                 if guide is not None:
                     guided = np.flatnonzero(kind == 5)
                     if len(guided):
-                        e_new[guided], d_new[guided] = self._guided(len(guided), guide, rng)
-                        log_q[guided] = self._log_guide_ratio(d[guided], guide) - self._log_guide_ratio(d_new[guided], guide)
+                        e_guided, d_guided = self._guided(len(guided), guide, rng, guide_cdf)
+                        e_new[guided], d_new[guided] = e_guided, d_guided
+                        log_q[guided] = self._log_guide_ratio(d, guide, bent_old[guided]) - self._log_guide_ratio(d_guided, guide)
                 # The new class. Straightening a pin while another stays straight only removes a
                 # point from the set {0} + {d_k} (an insertable sample stays so); bending a
                 # straight pin while another stays straight only adds one (a non-insertable
                 # sample stays so); the walk on e leaves d as it is.
-                straight_new = (d_new[..., 0] == 0.0) & (d_new[..., 1] == 0.0)
+                bent_new = (d_new[..., 0] != 0.0) | (d_new[..., 1] != 0.0)
+                nb_new = np.count_nonzero(bent_new, axis=1)
                 finite_q = np.isfinite(log_q)
                 if exchangeable:
-                    safe = np.where(
-                        cls,
-                        straight_new[rows, which] & (straight_new.sum(axis=1) >= 2),
-                        ~bent_which & (nb <= k - 2),
-                    )
+                    safe = np.where(cls, ~bent_new[rows, which] & (nb_new <= k - 2), ~bent_which & (nb <= k - 2))
                     safe = ((safe & (is_redraw | is_rebend)) | is_walk) & finite_q
                 else:
                     # (Per-pin tolerances or pegs: a straight pin is not like every other; only
@@ -806,7 +822,7 @@ class ContactPosterior(TolerancePosterior):
                 # ratio is finite: an unmoved sample keeps its log-likelihood, which is bit for bit
                 # what the history's would give (a failure's terms add in order either way), and a
                 # proposal outside the prior is rejected whatever its likelihood.
-                moved = np.flatnonzero(finite_q & (np.any(e_new != e, axis=1) | np.any((d_new != d).reshape(n, -1), axis=1)))
+                moved = np.flatnonzero(finite_q & (_AnyAlongLast(e_new != e) | _AnyAlongLast((d_new != d).reshape(n, -1))))
                 lik_new = np.where(finite_q, lik, -np.inf)
                 if len(moved):
                     rows_eval = _AtLeastTwo(moved)
@@ -819,17 +835,18 @@ class ContactPosterior(TolerancePosterior):
                 idx = np.flatnonzero(~safe & np.isfinite(lik_new) & (log_u < log_ratio + (tilt_best - tilt_old)))
                 cls_new = cls.copy()
                 if len(idx):
-                    cls_new[idx] = self._insertable_mask(d_new[idx], ~straight_new[idx])
+                    cls_new[idx] = self._insertable_mask(d_new[idx], bent_new[idx])
                 log_ratio = log_ratio + np.where(cls_new, tilt_ins, tilt_non) - tilt_old
                 accept = (log_u < log_ratio) & np.isfinite(lik_new) & np.isfinite(log_ratio)
                 tested = safe.copy()
                 tested[idx] = True
                 accept &= tested
-                e = np.where(accept[:, None], e_new, e)
-                d = np.where(accept[:, None, None], d_new, d)
-                lik = np.where(accept, lik_new, lik)
-                cls = np.where(accept, cls_new, cls)
-                bent_old = np.where(accept[:, None], ~straight_new, bent_old)
+                np.copyto(e, e_new, where=accept[:, None])
+                np.copyto(d, d_new, where=accept[:, None, None])
+                np.copyto(lik, lik_new, where=accept)
+                np.copyto(cls, cls_new, where=accept)
+                np.copyto(bent_old, bent_new, where=accept[:, None])
+                np.copyto(nb, nb_new, where=accept)
                 if distinct is not None:
                     distinct = distinct | accept
         self.all_e, self.all_d, self.all_log_lik, self.all_insertable = e, d, lik, cls
@@ -839,26 +856,28 @@ class ContactPosterior(TolerancePosterior):
         """(2,) 1 on the axes along which e varies (Σ > 0), 0 on those held at 0."""
         return (np.asarray(self.model.sigma_xy_m) > 0).astype(float)
 
-    def _guided(self, n: int, guide: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    def _guided(
+        self, n: int, guide: np.ndarray, rng: np.random.Generator, cdf: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """n draws of the guided proposal: with probability 1/2 from the prior, else from
         the prior with one pin j ~ guide forced bent (rho, direction from the bent prior).
         It jumps to the hypotheses the CoP points at (a bend on the pin that touched),
-        which the local moves reach slowly."""
+        which the local moves reach slowly. `cdf`: _GuideCdf(guide), when the caller has it."""
         e, d = self.model.sample(n, rng)
         forced = np.flatnonzero(rng.random(n) < 0.5)
-        cdf = np.cumsum(guide)  # j ~ guide: rng.choice(K, p=guide)'s draws, without its checks of p
-        cdf /= cdf[-1]
+        cdf = _GuideCdf(guide) if cdf is None else cdf
         j = np.searchsorted(cdf, rng.random(len(forced)), side="right")
         rho = rng.uniform(0.0, self.model.defects.rho_max_m, len(forced))
         angle = rng.uniform(0.0, 2.0 * np.pi, len(forced))
         d[forced, j] = np.stack([rho * np.cos(angle), rho * np.sin(angle)], axis=-1)
         return e, d
 
-    def _log_guide_ratio(self, d: np.ndarray, guide: np.ndarray) -> np.ndarray:
+    def _log_guide_ratio(self, d: np.ndarray, guide: np.ndarray, bent: np.ndarray | None = None) -> np.ndarray:
         """log of the guided proposal's density over the prior's: 1/2 + 1/2 sum_j guide_j
-        1[d_j bent] / p_bend (so an independence move's ratio is L' r / (L r'))."""
-        bent = ((d[..., 0] != 0.0) | (d[..., 1] != 0.0)).astype(float)
-        log_r: np.ndarray = np.log(0.5 + 0.5 * (bent @ guide) / self.model.defects.p_bend)
+        1[d_j bent] / p_bend (so an independence move's ratio is L' r / (L r')). `bent`
+        (N, K): which pins of d are bent, when the caller has it."""
+        bent = (d[..., 0] != 0.0) | (d[..., 1] != 0.0) if bent is None else bent
+        log_r: np.ndarray = np.log(0.5 + 0.5 * (bent.astype(float) @ guide) / self.model.defects.p_bend)
         return log_r
 
     def _log_lik(
@@ -891,21 +910,23 @@ class ContactPosterior(TolerancePosterior):
         if terms.seen is None or not explained.any():
             return np.where(explained, 0.0, -np.inf)
         # The CoP's density where every failure is explained (elsewhere the sum is -inf
-        # whatever it adds): on every row when there are two or more (each row's terms are
-        # its own, to the last bit, so the others' are computed and dropped instead of
-        # gathering the explained ones), else on the row twice: numpy's reductions over one
-        # row take another path, whose last bits differ from the population's.
-        rows = slice(None) if len(e) >= 2 else _AtLeastTwo(np.flatnonzero(explained))
+        # whatever it adds). Each row's terms are its own, to the last bit, so with few rows
+        # to drop all are computed and the others dropped (cheaper than gathering the
+        # explained ones); else on the explained rows, at least two: numpy's reductions over
+        # one row take another path, whose last bits differ from the population's.
+        seen = touching if terms.all_seen else touching[terms.seen]
+        dropped = len(e) - int(np.count_nonzero(explained))
+        every_row = len(e) >= 2 and dropped * seen.shape[0] * seen.shape[2] <= COP_GATHER_ELEMENTS
+        rows = slice(None) if every_row else _AtLeastTwo(np.flatnonzero(explained))
         pin_xy_S = self.nominal_pin_xy_m + d[rows]  # (R, K, 2)
-        loaded = touching if terms.all_seen else touching[terms.seen]
-        loaded = loaded[:, rows]
+        loaded = seen[:, rows]
         if terms.tip_heights:
             loaded = FirstContacts(loaded, self.tip_height_m)
         ll = self._cop_log_density(pin_xy_S, loaded, terms)  # (F', R)
         total = ll[0]
         for term in ll[1:]:  # in failure order, as the sum over the population's axis 0
             total = total + term
-        if len(e) >= 2:
+        if every_row:
             return np.where(explained, 0.0 + total, -np.inf)
         out = np.where(explained, 0.0, -np.inf)
         out[rows] = out[rows] + total

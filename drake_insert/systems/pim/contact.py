@@ -944,11 +944,14 @@ class ContactPosterior(TolerancePosterior):
         of a row has a loaded tip, in fewer calls (the same operations on the same operands;
         without their guards for a failure without one, whose rows are garbage here)."""
         c = self.contact
-        s = np.where(loaded, pin_xy_S_m @ np.asarray(c.load_gradient_per_m, float), -np.inf)  # LoadWeights
+        g_dot_p = pin_xy_S_m @ np.asarray(c.load_gradient_per_m, float)  # LoadWeights
+        s = np.where(loaded, g_dot_p, -np.inf)
         top = s[..., 0].copy()
         for k in range(1, s.shape[-1]):
             np.maximum(top, s[..., k], out=top)
-        w = np.exp(np.subtract(s, top[..., None], out=s), out=s)
+        # exp(s - top) of the loaded tips, 0 for the others, without exp(-inf) (slow)
+        w = np.exp(np.subtract(g_dot_p, top[..., None], out=s), out=s)
+        w = np.where(loaded, w, 0.0)
         w /= np.sum(w, axis=-1, keepdims=True)
         pin = pin_xy_S_m[None]
         # PredictedCop's mean, einsum("...k,...kj->...j", w, pin), per axis: numpy sums the

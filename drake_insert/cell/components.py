@@ -242,7 +242,12 @@ class DefectModel:
         bent = rng.random(shape) < self.p_bend
         rho = rng.uniform(0.0, self.rho_max_m, shape) * bent
         angle = rng.uniform(0.0, 2.0 * np.pi, shape)
-        return np.stack([rho * np.cos(angle), rho * np.sin(angle)], axis=-1)
+        if rho.size > 4096:
+            return np.stack([rho * np.cos(angle), rho * np.sin(angle)], axis=-1)
+        out = np.empty((*shape, 2))  # small draws (PIM's moves): the same values in fewer calls
+        np.multiply(rho, np.cos(angle), out=out[..., 0])
+        np.multiply(rho, np.sin(angle), out=out[..., 1])
+        return out
 
 
 # The yaw error of the camera class that localizes the board to sigma = 0.1 mm (the

@@ -75,9 +75,9 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray, bent:
         return out
     if bent is None:
         bent = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)
-    nb = np.count_nonzero(bent, axis=1)
+    nb = bent.sum(axis=1)
     # One bent pin (and a straight one): the two points are rho apart (no bent pin: 0 fits).
-    one = np.flatnonzero(nb == 1)
+    one = (nb == 1).nonzero()[0]
     if len(one):
         x, y = d[one, np.argmax(bent[one], axis=1)].T
         out[one] = np.sqrt(x * x + y * y) <= 2.0 * delta_m + 1e-15  # _Norm2
@@ -86,13 +86,13 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray, bent:
     # the longest side if the triangle is not acute, else its circumradius.
     many_mask = nb >= 2 if k == 2 else nb >= 3
     if k > 2:
-        two = np.flatnonzero(nb == 2)
+        two = (nb == 2).nonzero()[0]
         if len(two):
             b2 = bent[two]
             a = d[two, np.argmax(b2, axis=1)]  # the first bent pin, then the second
             b = d[two, k - 1 - np.argmax(b2[:, ::-1], axis=1)]
             out[two] = _TriangleEnclosingRadiusAt0(a, b) <= delta_m * (1.0 + 1e-9) + 1e-15
-    many = np.flatnonzero(many_mask)
+    many = many_mask.nonzero()[0]
     if len(many) == 0:
         return out
     # Samples with the same number of bent pins together: each group tests only its own
@@ -170,7 +170,7 @@ def InsertableMaskWithYaw(
     vectorized over the samples (_FitsAtSomeTurn)."""
     d = np.asarray(pin_offsets_m, float)
     out = InsertableMask(d, delta_m)
-    rest = np.flatnonzero(~out)
+    rest = (~out).nonzero()[0]
     if len(rest) == 0 or d.shape[1] < 2:
         return out
     p = np.asarray(nominal_pin_xy_m, float)[: d.shape[1]]
@@ -204,7 +204,7 @@ def _FitsAtSomeTurn(d: np.ndarray, delta_m: float, p: np.ndarray, resolution_m: 
         s_k = p[None] + d[start : start + step]
         gaps_s = np.linalg.norm(s_k[:, :, None] - s_k[:, None], axis=-1)
         possible[start : start + step] = ~np.any(np.abs(gaps_s - gaps_p) > 2.0 * delta_m, axis=(1, 2))
-    search = np.flatnonzero(possible)
+    search = possible.nonzero()[0]
     if len(search) == 0:
         return out
     d = d[search]
@@ -215,8 +215,8 @@ def _FitsAtSomeTurn(d: np.ndarray, delta_m: float, p: np.ndarray, resolution_m: 
     for b in bent:
         key = np.packbits(b).tobytes()
         if key not in hulls:
-            hulls[key] = _HullPins(p, np.flatnonzero(~b))
-        rows.append(np.concatenate([np.flatnonzero(b), hulls[key]]))
+            hulls[key] = _HullPins(p, (~b).nonzero()[0])
+        rows.append(np.concatenate([b.nonzero()[0], hulls[key]]))
     sizes = np.array([len(r) for r in rows])
     if len(rows) < 1000:  # few samples: one batch, padded with each sample's first pin (a repeated point changes no circle)
         rows = [np.concatenate([r, np.full(sizes.max() - len(r), r[0])]) for r in rows]
@@ -229,7 +229,7 @@ def _FitsAtSomeTurn(d: np.ndarray, delta_m: float, p: np.ndarray, resolution_m: 
     windows = 2.0 * np.arcsin(np.minimum(1.0, slack_jk / (2.0 * float(gaps[j, k]))))
     fitted = np.zeros(len(d), dtype=bool)
     for m in np.unique(sizes):
-        group = np.flatnonzero(sizes == m)
+        group = (sizes == m).nonzero()[0]
         pins = np.array([rows[i] for i in group])
         s = np.take_along_axis(p[None] + d[group], pins[..., None], axis=1)  # (g, m, 2) p_k + d_k
         base = p[pins]  # (g, m, 2) p_k
@@ -242,7 +242,7 @@ def _FitsAtSomeTurn(d: np.ndarray, delta_m: float, p: np.ndarray, resolution_m: 
             # excluded by it, and the exact radius is computed for the rest.
             lower = 0.5 * np.max(np.linalg.norm(q[:, :, None] - q[:, None], axis=-1), axis=(1, 2))
             f = np.full(len(sample), np.inf)
-            near = np.flatnonzero(lower <= slack)
+            near = (lower <= slack).nonzero()[0]
             f[near] = _EnclosingRadii(q[near])
             fits = f <= delta_m + 1e-15
             found = group[sample[fits]]
@@ -326,7 +326,7 @@ def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -
     pair2 = dx * dx + dy * dy  # (n, m, m)
     no = np.any(pair2.reshape(len(pts), -1) > 4.0 * tol, axis=1)
     out: np.ndarray = yes.copy()
-    hard = np.flatnonzero(~yes & ~no)
+    hard = (~yes & ~no).nonzero()[0]
     if len(hard) == 0:
         return out
     px, py = px[hard], py[hard]
@@ -744,7 +744,7 @@ class ContactPosterior(TolerancePosterior):
         # Which pins of each sample are bent, carried from sweep to sweep (updated where a
         # move is accepted) instead of recomputed from d.
         bent_old = (d[..., 0] != 0.0) | (d[..., 1] != 0.0)  # (n, k)
-        nb = np.count_nonzero(bent_old, axis=1)  # (n,) how many, carried the same way
+        nb = bent_old.sum(axis=1)  # (n,) how many, carried the same way
         e, d, lik, cls = e.copy(), d.copy(), lik.copy(), cls.copy()  # updated in place where accepted
         with np.errstate(divide="ignore", invalid="ignore"):  # ratios of proposals outside the prior: -inf
             for sweep in range(self.num_move_sweeps if sweeps is None else sweeps):
@@ -755,15 +755,15 @@ class ContactPosterior(TolerancePosterior):
                 e_new, d_new = e.copy(), d.copy()
                 log_q = np.zeros(n)
                 # 0: walk on e (with yaw, e is (n, 3): the turn walks at its own scales).
-                walk = np.flatnonzero(is_walk)
+                walk = is_walk.nonzero()[0]
                 e_new[walk] += rng.standard_normal((len(walk), dims)) * e_scales[rng.integers(3, size=len(walk))]
                 # 1, 2: redraws from the prior.
                 which = bendable_pins[rng.integers(len(bendable_pins), size=n)]
-                redraw = np.flatnonzero(is_redraw)
+                redraw = is_redraw.nonzero()[0]
                 d_new[redraw, which[redraw]] = defects.sample_pin_offsets_m(1, rng, size=len(redraw))[:, 0]
                 bent_which = bent_old[rows, which]
                 is_rebend = kind == 2
-                rebend = np.flatnonzero(is_rebend & bent_which)
+                rebend = (is_rebend & bent_which).nonzero()[0]
                 rho = rng.uniform(0.0, rho_max, len(rebend))
                 angle = rng.uniform(0.0, 2.0 * np.pi, len(rebend))
                 if len(rebend):
@@ -771,7 +771,7 @@ class ContactPosterior(TolerancePosterior):
                     d_new[rebend, which[rebend], 1] = rho * np.sin(angle)
                 # 3: walk on one bent pin, chosen uniformly among the sample's bent pins (their
                 # number does not change, so the choice is symmetric).
-                local = np.flatnonzero((kind == 3) & (nb > 0))
+                local = ((kind == 3) & (nb > 0)).nonzero()[0]
                 if len(local):
                     rank = (rng.random(len(local)) * nb[local]).astype(int)
                     pin = np.argmax(np.cumsum(bent_old[local], axis=1) > rank[:, None], axis=1)
@@ -782,7 +782,7 @@ class ContactPosterior(TolerancePosterior):
                     log_q[local] = np.where(rho_new <= rho_max, np.log(rho_old) - np.log(rho_new), -np.inf)
                 # 4: e and the bent pins shifted by one step.
                 is_shift = kind == 4
-                shift = np.flatnonzero(is_shift)
+                shift = is_shift.nonzero()[0]
                 if len(shift):
                     step_xy = rng.standard_normal((len(shift), 2)) * e_scales[1 + rng.integers(2, size=len(shift)), :2]
                     e_new[shift, :2] += step_xy
@@ -793,13 +793,13 @@ class ContactPosterior(TolerancePosterior):
                     log_q[shift] = np.where(
                         np.all(rho_new <= rho_max, axis=1), np.sum(np.log(rho_old) - np.log(rho_new), axis=1), -np.inf
                     )
-                moved_e = np.flatnonzero(is_walk | is_shift)
+                moved_e = (is_walk | is_shift).nonzero()[0]
                 if len(moved_e):  # the prior's ratio, new and old rows in one call (each row its own)
                     both = log_density(np.concatenate([e_new[moved_e], e[moved_e]]))
                     log_q[moved_e] += both[: len(moved_e)] - both[len(moved_e) :]
                 # 5: guided independence proposal.
                 if guide is not None:
-                    guided = np.flatnonzero(kind == 5)
+                    guided = (kind == 5).nonzero()[0]
                     if len(guided):
                         e_guided, d_guided = self._guided(len(guided), guide, rng, guide_cdf)
                         e_new[guided], d_new[guided] = e_guided, d_guided
@@ -809,7 +809,7 @@ class ContactPosterior(TolerancePosterior):
                 # straight pin while another stays straight only adds one (a non-insertable
                 # sample stays so); the walk on e leaves d as it is.
                 bent_new = (d_new[..., 0] != 0.0) | (d_new[..., 1] != 0.0)
-                nb_new = np.count_nonzero(bent_new, axis=1)
+                nb_new = bent_new.sum(axis=1)
                 finite_q = np.isfinite(log_q)
                 if exchangeable:
                     safe = np.where(cls, ~bent_new[rows, which] & (nb_new <= k - 2), ~bent_which & (nb <= k - 2))
@@ -822,7 +822,7 @@ class ContactPosterior(TolerancePosterior):
                 # ratio is finite: an unmoved sample keeps its log-likelihood, which is bit for bit
                 # what the history's would give (a failure's terms add in order either way), and a
                 # proposal outside the prior is rejected whatever its likelihood.
-                moved = np.flatnonzero(finite_q & (_AnyAlongLast(e_new != e) | _AnyAlongLast((d_new != d).reshape(n, -1))))
+                moved = (finite_q & (_AnyAlongLast(e_new != e) | _AnyAlongLast((d_new != d).reshape(n, -1)))).nonzero()[0]
                 lik_new = np.where(finite_q, lik, -np.inf)
                 if len(moved):
                     rows_eval = _AtLeastTwo(moved)
@@ -832,7 +832,7 @@ class ContactPosterior(TolerancePosterior):
                 tilt_old = np.where(cls, tilt_ins, tilt_non)  # self._log_tilt(cls)
                 # The class (an enclosing-circle test) only where the move could be accepted
                 # with the more favourable of the two classes.
-                idx = np.flatnonzero(~safe & np.isfinite(lik_new) & (log_u < log_ratio + (tilt_best - tilt_old)))
+                idx = (~safe & np.isfinite(lik_new) & (log_u < log_ratio + (tilt_best - tilt_old))).nonzero()[0]
                 cls_new = cls.copy()
                 if len(idx):
                     cls_new[idx] = self._insertable_mask(d_new[idx], bent_new[idx])
@@ -864,7 +864,7 @@ class ContactPosterior(TolerancePosterior):
         It jumps to the hypotheses the CoP points at (a bend on the pin that touched),
         which the local moves reach slowly. `cdf`: _GuideCdf(guide), when the caller has it."""
         e, d = self.model.sample(n, rng)
-        forced = np.flatnonzero(rng.random(n) < 0.5)
+        forced = (rng.random(n) < 0.5).nonzero()[0]
         cdf = _GuideCdf(guide) if cdf is None else cdf
         j = np.searchsorted(cdf, rng.random(len(forced)), side="right")
         rho = rng.uniform(0.0, self.model.defects.rho_max_m, len(forced))
@@ -917,7 +917,7 @@ class ContactPosterior(TolerancePosterior):
         seen = touching if terms.all_seen else touching[terms.seen]
         dropped = len(e) - int(np.count_nonzero(explained))
         every_row = len(e) >= 2 and dropped * seen.shape[0] * seen.shape[2] <= COP_GATHER_ELEMENTS
-        rows = slice(None) if every_row else _AtLeastTwo(np.flatnonzero(explained))
+        rows = slice(None) if every_row else _AtLeastTwo(explained.nonzero()[0])
         pin_xy_S = self.nominal_pin_xy_m + d[rows]  # (R, K, 2)
         loaded = seen[:, rows]
         if terms.tip_heights:

@@ -79,7 +79,7 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray, bent:
     # One bent pin (and a straight one): the two points are rho apart (no bent pin: 0 fits).
     one = (nb == 1).nonzero()[0]
     if len(one):
-        x, y = d[one, np.argmax(bent[one], axis=1)].T
+        x, y = d[one, bent[one].argmax(axis=1)].T
         out[one] = np.sqrt(x * x + y * y) <= 2.0 * delta_m + 1e-15  # _Norm2
     # Two bent pins and a straight one (the common case): the points 0, a, b fit in a
     # circle of radius delta iff the smallest enclosing circle of the triangle does: half
@@ -89,8 +89,8 @@ def InsertableMask(pin_offsets_m: np.ndarray, delta_m: float | np.ndarray, bent:
         two = (nb == 2).nonzero()[0]
         if len(two):
             b2 = bent[two]
-            a = d[two, np.argmax(b2, axis=1)]  # the first bent pin, then the second
-            b = d[two, k - 1 - np.argmax(b2[:, ::-1], axis=1)]
+            a = d[two, b2.argmax(axis=1)]  # the first bent pin, then the second
+            b = d[two, k - 1 - b2[:, ::-1].argmax(axis=1)]
             out[two] = _TriangleEnclosingRadiusAt0(a, b) <= delta_m * (1.0 + 1e-9) + 1e-15
     many = many_mask.nonzero()[0]
     if len(many) == 0:
@@ -315,22 +315,22 @@ def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -
     bounding box's centre within delta of every point (yes), two points more than 2 delta
     apart (no); the rest by the candidates (disc centres, pairwise circle crossings). On
     per-axis (n, m) arrays: the sums of squares over the 2 axes written out."""
-    order = np.argsort(~bent, axis=1, kind="stable")[:, :m]
+    order = (~bent).argsort(axis=1, kind="stable")[:, :m]
     pts = d[np.arange(len(d))[:, None], order]  # (n, m, 2)
     px, py = pts[..., 0], pts[..., 1]
     tol = delta_m * delta_m * (1.0 + 1e-9) + 1e-24
     gx = px - (0.5 * (px.min(axis=1) + px.max(axis=1)))[:, None]
     gy = py - (0.5 * (py.min(axis=1) + py.max(axis=1)))[:, None]
-    yes = np.all(gx * gx + gy * gy <= tol, axis=1)
+    yes = (gx * gx + gy * gy <= tol).all(axis=1)
     dx, dy = px[:, :, None] - px[:, None, :], py[:, :, None] - py[:, None, :]
     pair2 = dx * dx + dy * dy  # (n, m, m)
-    no = np.any(pair2.reshape(len(pts), -1) > 4.0 * tol, axis=1)
+    no = (pair2.reshape(len(pts), -1) > 4.0 * tol).any(axis=1)
     out: np.ndarray = yes.copy()
     hard = (~yes & ~no).nonzero()[0]
     if len(hard) == 0:
         return out
     px, py = px[hard], py[hard]
-    centre_ok = np.all(pair2[hard] <= tol, axis=2).any(axis=1)
+    centre_ok = (pair2[hard] <= tol).all(axis=2).any(axis=1)
     i, j = _PairIndices(m)
     ax, ay, bx, by = px[:, i], py[:, i], px[:, j], py[:, j]  # (n, P)
     mx, my = 0.5 * (ax + bx), 0.5 * (ay + by)
@@ -343,7 +343,7 @@ def _DiscsShareAPoint(d: np.ndarray, bent: np.ndarray, m: int, delta_m: float) -
         ux, uy = -aby * f, abx * f  # the half-chord perpendicular to ab
     cx = np.concatenate([mx + ux, mx - ux], axis=1)[:, :, None] - px[:, None, :]  # (n, 2P, m)
     cy = np.concatenate([my + uy, my - uy], axis=1)[:, :, None] - py[:, None, :]
-    inside = np.all(cx * cx + cy * cy <= tol, axis=2) & np.concatenate([valid, valid], axis=1)
+    inside = (cx * cx + cy * cy <= tol).all(axis=2) & np.concatenate([valid, valid], axis=1)
     out[hard] = centre_ok | inside.any(axis=1)
     return out
 
@@ -748,7 +748,7 @@ class ContactPosterior(TolerancePosterior):
         e, d, lik, cls = e.copy(), d.copy(), lik.copy(), cls.copy()  # updated in place where accepted
         with np.errstate(divide="ignore", invalid="ignore"):  # ratios of proposals outside the prior: -inf
             for sweep in range(self.num_move_sweeps if sweeps is None else sweeps):
-                if distinct is not None and sweep >= self.min_move_sweeps and np.mean(distinct) >= 0.9:
+                if distinct is not None and sweep >= self.min_move_sweeps and distinct.mean() >= 0.9:
                     break
                 kind = rng.integers(num_kinds, size=n)
                 is_walk, is_redraw = kind == 0, kind == 1
@@ -774,7 +774,7 @@ class ContactPosterior(TolerancePosterior):
                 local = ((kind == 3) & (nb > 0)).nonzero()[0]
                 if len(local):
                     rank = (rng.random(len(local)) * nb[local]).astype(int)
-                    pin = np.argmax(np.cumsum(bent_old[local], axis=1) > rank[:, None], axis=1)
+                    pin = (bent_old[local].cumsum(axis=1) > rank[:, None]).argmax(axis=1)
                     step = d_scales[rng.integers(2, size=len(local))][:, None]
                     d_new[local, pin] += rng.standard_normal((len(local), 2)) * step
                     rho_old = _Norm2(d[local, pin])
@@ -791,7 +791,7 @@ class ContactPosterior(TolerancePosterior):
                     rho_old = np.where(bent_shift, _Norm2(d[shift]), 1.0)
                     rho_new = np.where(bent_shift, _Norm2(d_new[shift]), 1.0)
                     log_q[shift] = np.where(
-                        np.all(rho_new <= rho_max, axis=1), np.sum(np.log(rho_old) - np.log(rho_new), axis=1), -np.inf
+                        (rho_new <= rho_max).all(axis=1), (np.log(rho_old) - np.log(rho_new)).sum(axis=1), -np.inf
                     )
                 moved_e = (is_walk | is_shift).nonzero()[0]
                 if len(moved_e):  # the prior's ratio, new and old rows in one call (each row its own)
@@ -952,7 +952,7 @@ class ContactPosterior(TolerancePosterior):
         # exp(s - top) of the loaded tips, 0 for the others, without exp(-inf) (slow)
         w = np.exp(np.subtract(g_dot_p, top[..., None], out=s), out=s)
         w = np.where(loaded, w, 0.0)
-        w /= np.sum(w, axis=-1, keepdims=True)
+        w /= w.sum(axis=-1, keepdims=True)
         pin = pin_xy_S_m[None]
         # PredictedCop's mean, einsum("...k,...kj->...j", w, pin), per axis: numpy sums the
         # strided operand in pin order either way (the same bits), without the slow

@@ -129,6 +129,15 @@ def _GuideCdf(guide: np.ndarray) -> np.ndarray:
     return cdf
 
 
+@functools.lru_cache(maxsize=64)
+def _GuideScale_m(pin_xy_bytes: bytes, shape: tuple[int, ...]) -> float:
+    """Half the smallest spacing of the nominal pins (given as bytes, so memoized: a part's
+    pins do not change), the guided move's Gaussian scale; 1 mm for a single pin."""
+    P = np.frombuffer(pin_xy_bytes).reshape(shape)
+    gaps = np.linalg.norm(P[:, None] - P[None], axis=-1)
+    return 0.5 * float(np.min(gaps[gaps > 0], initial=2e-3))
+
+
 def _AtLeastTwo(rows: np.ndarray) -> np.ndarray:
     """rows, with its one row twice when there is only one (see ContactPosterior._log_lik)."""
     return np.repeat(rows, 2) if len(rows) == 1 else rows
@@ -733,6 +742,8 @@ class ContactPosterior(TolerancePosterior):
         delta_s = float(np.min(np.atleast_1d(delta)))  # the step scale: the tightest tolerance
         exchangeable = self.model.exchangeable
         log_density = self.model.board_error_log_density
+        gaussian_xy = self.model.dof == 0 and not self.model.yaw  # its density written out below
+        e_sigma = np.where(self.model.sigma_pose > 0, self.model.sigma_pose, 1.0)
         dims = e.shape[1]
         e_step = np.broadcast_to(np.asarray(self.move_step_m, float), (e.shape[1],))
         fine = [np.concatenate([f * delta_s * self._e_axes, f * e_step[2:]]) for f in (0.25, 0.0625)]
@@ -795,8 +806,14 @@ class ContactPosterior(TolerancePosterior):
                     )
                 moved_e = (is_walk | is_shift).nonzero()[0]
                 if len(moved_e):  # the prior's ratio, new and old rows in one call (each row its own)
-                    both = log_density(np.concatenate([e_new[moved_e], e[moved_e]]))
-                    log_q[moved_e] += both[: len(moved_e)] - both[len(moved_e) :]
+                    both = np.concatenate([e_new[moved_e], e[moved_e]])
+                    if gaussian_xy:  # board_error_log_density's arithmetic, written out
+                        both /= e_sigma
+                        both *= both
+                        log_prior = -0.5 * (both[:, 0] + both[:, 1])
+                    else:
+                        log_prior = log_density(both)
+                    log_q[moved_e] += log_prior[: len(moved_e)] - log_prior[len(moved_e) :]
                 # 5: guided independence proposal.
                 if guide is not None:
                     guided = (kind == 5).nonzero()[0]
@@ -996,8 +1013,7 @@ class ContactPosterior(TolerancePosterior):
         if not cops:
             return None
         P = self.nominal_pin_xy_m
-        gaps = np.linalg.norm(P[:, None] - P[None], axis=-1)
-        scale = 0.5 * float(np.min(gaps[gaps > 0], initial=2e-3))
+        scale = _GuideScale_m(np.asarray(P, float).tobytes(), P.shape)
         d2 = np.sum((np.array(cops)[:, None, :] - P[None]) ** 2, axis=-1)  # (F', K)
         w = np.exp(-0.5 * (d2 - d2.min(axis=1, keepdims=True)) / scale**2)
         if self.model.bendable is not None:  # a peg is never bent: the guide bends pins only

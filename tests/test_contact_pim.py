@@ -14,6 +14,7 @@ from drake_insert.cell.contact_observation import (
     AveragedWrench,
     CentreOfPressure,
     ContactModelConfig,
+    CopLogDensity,
     PredictedCop,
     SimulateWrench,
     TouchingPins,
@@ -23,7 +24,7 @@ from drake_insert.cell.contact_observation import (
 from drake_insert.episode.tasks import RunTask, SampleTasks, Task, TaskWrenchModel
 from drake_insert.scenario import LoadScenario
 from drake_insert.systems.pim.config import PAPER_LEARNED_PIM
-from drake_insert.systems.pim.contact import ContactPimPolicy, InsertableMask, _Norm2
+from drake_insert.systems.pim.contact import ContactPimPolicy, InsertableMask, _AnyAlongLast, _Norm2
 from drake_insert.systems.pim.factory import MakePolicy
 from drake_insert.systems.pim.search import PimPolicy
 
@@ -406,6 +407,34 @@ def test_the_kernels_cached_terms_and_norms_are_exact(scenario):
     v = np.random.default_rng(3).standard_normal((500, 8, 2)) * 1e-4
     v[::7, 2] = 0.0
     assert np.array_equal(_Norm2(v), np.linalg.norm(v, axis=-1))
+
+
+def test_the_kernels_fused_cop_density_is_the_observation_models_bit_for_bit(scenario):
+    """The kernel's CoP log-density (the load weights, predicted CoP and spread, and the
+    density fused) is contact_observation's PredictedCop and CopLogDensity to the last bit
+    wherever every failure has a loaded tip, one to eight of them; and the any-pin test by
+    integer words is numpy's any for every pin count."""
+    policy, task, wrench = _learned_pim_task_and_wrench(scenario)
+    rng = np.random.default_rng([4, 3])
+    post = policy.posterior
+    for xy in np.array([[0.25, 0.0], [0.0, -0.3], [-0.2, 0.2]]) * MM:
+        policy.report_failure(xy, wrench.wrench(task, xy, rng))
+    policy.propose()
+    terms = post._cop_terms(post.observations)
+    f = len(terms.cop)  # the failures with an accepted wrench
+    assert f >= 2
+    d = DefectModel(0.3, 0.3 * MM).sample_pin_offsets_m(8, rng, size=400)
+    pin_xy_S = post.nominal_pin_xy_m + d
+    loaded = rng.random((f, 400, 8)) < rng.uniform(0.05, 1.0, (f, 400, 1))
+    loaded[..., 0] |= ~loaded.any(axis=-1)
+    mean, spread = PredictedCop(pin_xy_S[None], loaded, post.contact)
+    want = CopLogDensity(terms.cop, terms.base_var, mean, spread, post.contact, terms.footprint_area_m2)
+    got = post._cop_log_density(pin_xy_S, loaded, terms)
+    assert np.array_equal(got, want) and np.all(np.isfinite(got))
+    assert len(np.unique(loaded.sum(axis=-1))) == 8  # one to eight loaded tips
+    for k in range(1, 18):
+        flags = rng.random((3, 50, k)) < 0.1
+        assert np.array_equal(_AnyAlongLast(flags), flags.any(axis=-1))
 
 
 def test_feedback_and_contact_fields_are_checked_with_their_names():

@@ -787,9 +787,10 @@ class ContactPosterior(TolerancePosterior):
                     rank = (rng.random(len(local)) * nb[local]).astype(int)
                     pin = (bent_old[local].cumsum(axis=1) > rank[:, None]).argmax(axis=1)
                     step = d_scales[rng.integers(2, size=len(local))][:, None]
-                    d_new[local, pin] += rng.standard_normal((len(local), 2)) * step
-                    rho_old = _Norm2(d[local, pin])
-                    rho_new = _Norm2(d_new[local, pin])
+                    pin_old = d[local, pin]
+                    pin_new = pin_old + rng.standard_normal((len(local), 2)) * step
+                    d_new[local, pin] = pin_new
+                    rho_old, rho_new = _Norm2(pin_old), _Norm2(pin_new)
                     log_q[local] = np.where(rho_new <= rho_max, np.log(rho_old) - np.log(rho_new), -np.inf)
                 # 4: e and the bent pins shifted by one step.
                 is_shift = kind == 4
@@ -798,9 +799,11 @@ class ContactPosterior(TolerancePosterior):
                     step_xy = rng.standard_normal((len(shift), 2)) * e_scales[1 + rng.integers(2, size=len(shift)), :2]
                     e_new[shift, :2] += step_xy
                     bent_shift = bent_old[shift]
-                    d_new[shift] += step_xy[:, None, :] * bent_shift[..., None]
-                    rho_old = np.where(bent_shift, _Norm2(d[shift]), 1.0)
-                    rho_new = np.where(bent_shift, _Norm2(d_new[shift]), 1.0)
+                    d_old_shift = d[shift]
+                    d_new_shift = d_old_shift + step_xy[:, None, :] * bent_shift[..., None]
+                    d_new[shift] = d_new_shift
+                    rho_old = np.where(bent_shift, _Norm2(d_old_shift), 1.0)
+                    rho_new = np.where(bent_shift, _Norm2(d_new_shift), 1.0)
                     log_q[shift] = np.where(
                         (rho_new <= rho_max).all(axis=1), (np.log(rho_old) - np.log(rho_new)).sum(axis=1), -np.inf
                     )

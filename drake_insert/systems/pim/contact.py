@@ -157,9 +157,6 @@ def _AnyAlongLast(flags: np.ndarray) -> np.ndarray:
     return any_set != 0
 
 
-# Up to this many (failure, row, pin) elements of unexplained rows, the CoP's density is
-# computed on every row instead of gathering the explained ones (_log_lik).
-COP_GATHER_ELEMENTS = 1000
 INSERTABLE_MASK_CHUNK_POINTS = 4_000_000  # candidate-pin distances per vectorized chunk
 INSERTABLE_MASK_MERGE_POINTS = 100_000  # below this (samples x points³), one group for all
 
@@ -929,14 +926,12 @@ class ContactPosterior(TolerancePosterior):
             terms = self._cop_terms(observations)
         if terms.seen is None or not explained.any():
             return np.where(explained, 0.0, -np.inf)
-        # The CoP's density where every failure is explained (elsewhere the sum is -inf
-        # whatever it adds). Each row's terms are its own, to the last bit, so with few rows
-        # to drop all are computed and the others dropped (cheaper than gathering the
-        # explained ones); else on the explained rows, at least two: numpy's reductions over
-        # one row take another path, whose last bits differ from the population's.
+        # The CoP's density only where every failure is explained (elsewhere the sum is -inf
+        # whatever it adds; every row's terms are its own, to the last bit), without a
+        # gather when that is every row, on at least two rows: numpy's reductions over one
+        # row take another path, whose last bits differ from the population's.
         seen = touching if terms.all_seen else touching[terms.seen]
-        dropped = len(e) - int(np.count_nonzero(explained))
-        every_row = len(e) >= 2 and dropped * seen.shape[0] * seen.shape[2] <= COP_GATHER_ELEMENTS
+        every_row = len(e) >= 2 and bool(explained.all())
         rows = slice(None) if every_row else _AtLeastTwo(explained.nonzero()[0])
         pin_xy_S = self.nominal_pin_xy_m + d[rows]  # (R, K, 2)
         loaded = seen[:, rows]
@@ -956,13 +951,12 @@ class ContactPosterior(TolerancePosterior):
         noise = CopNoiseStd_m(self.contact, obs.normal_force_N, obs.samples, self.lever_arm)
         return noise**2 + self.contact.model_error_m**2
 
-    @np.errstate(invalid="ignore", divide="ignore")  # rows without a loaded tip: nan, dropped by the caller
     def _cop_log_density(self, pin_xy_S_m: np.ndarray, loaded: np.ndarray, terms: _CopTerms) -> np.ndarray:
         """(F', R) the CoP's log-density of each observed failure for tips pin_xy_S (R, K, 2)
-        of which `loaded` (F', R, K) bear the load: CopLogDensity(cop, base_var,
-        *PredictedCop(pin_xy_S[None], loaded, contact)) to the last bit where every failure
-        of a row has a loaded tip, in fewer calls (the same operations on the same operands;
-        without their guards for a failure without one, whose rows are garbage here)."""
+        of which `loaded` (F', R, K) bear the load, one at least in every (failure, row):
+        CopLogDensity(cop, base_var, *PredictedCop(pin_xy_S[None], loaded, contact)) to the
+        last bit, in fewer calls (the same operations on the same operands, without their
+        guards for a failure without a loaded tip)."""
         c = self.contact
         g_dot_p = pin_xy_S_m @ np.asarray(c.load_gradient_per_m, float)  # LoadWeights
         s = np.where(loaded, g_dot_p, -np.inf)

@@ -154,7 +154,8 @@ def _AnyAlongLast(flags: np.ndarray) -> np.ndarray:
     any_set = words[..., 0].copy()
     for i in range(1, words.shape[-1]):
         any_set |= words[..., i]
-    return any_set != 0
+    nonzero: np.ndarray = any_set != 0
+    return nonzero
 
 
 INSERTABLE_MASK_CHUNK_POINTS = 4_000_000  # candidate-pin distances per vectorized chunk
@@ -921,7 +922,7 @@ class ContactPosterior(TolerancePosterior):
             dx_x = failed_xy_m[:, 0, None, None] + (d[..., 0] - e[:, 0:1])
             dx_y = failed_xy_m[:, 1, None, None] + (d[..., 1] - e[:, 1:2])
         touching = dx_x * dx_x + dx_y * dx_y > self.model.delta_m * self.model.delta_m
-        explained = _AnyAlongLast(touching).all(axis=0)
+        explained = cast(np.ndarray, _AnyAlongLast(touching).all(axis=0))
         if terms is None:
             terms = self._cop_terms(observations)
         if terms.seen is None or not explained.any():

@@ -10,7 +10,6 @@ lateral forces carry nothing beyond the centre of pressure that PIM conditions o
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -52,11 +51,6 @@ def LateralForceRows(collisions: list[dict]) -> dict[str, dict]:
     return out
 
 
-def _Fail(message: str) -> None:
-    print(f"error: {message}", file=sys.stderr)
-    sys.exit(2)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("calibration", help="a tools/calibrate_contact_cop.py JSON")
@@ -66,10 +60,11 @@ def main() -> None:
     try:
         collisions = json.loads(path.read_text())["collisions"]
     except (OSError, ValueError, KeyError, TypeError) as err:
-        _Fail(f"{path}: expected a calibrate_contact_cop.py JSON with 'collisions' ({type(err).__name__}: {err})")
+        expected = "expected a calibrate_contact_cop.py JSON with 'collisions'"
+        parser.exit(2, f"error: {path}: {expected} ({type(err).__name__}: {err})\n")
     rows = LateralForceRows(collisions)
     if not rows:
-        _Fail(f"{path}: no collision with a wrench")
+        parser.exit(2, f"error: {path}: no collision with a wrench\n")
     header = ("touching pins", "collisions", "F_x / F_z mean (s.d.)", "F_y / F_z mean (s.d.)")
     header += ("corr F_x, offset x / y", "corr F_y, offset x / y")
     print("| " + " | ".join(header) + " |")

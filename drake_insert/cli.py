@@ -12,22 +12,15 @@ import os
 import sys
 from pathlib import Path
 
+from drake_insert.common.arguments import EXIT_BAD_INPUT, OneLineArgumentParser
 from drake_insert.common.files import NonRegularKind, OutputTarget, WriteAtomically
 from drake_insert.common.validation import IsNetworkAddress, OneLine, ReadInputText, ScenarioError
 from drake_insert.scenario import DEFAULT_SCENARIO, SCENARIOS_DIR, LoadScenario
 
-EXIT_BAD_INPUT = 2
 EXIT_WRITE_FAILED = 1
 EXIT_INTERRUPTED = 130
 HARDWARE_SCENARIO = SCENARIOS_DIR / "hardware_ur10.yaml"
 MESHCAT_WAIT_S = 60.0  # simulate --meshcat: how long to wait for a browser before starting
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors and exit code 2 (argparse's own convention too)."""
-
-    def error(self, message):
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {OneLine(message)}\n")
 
 
 def _Integer(low: int):
@@ -771,8 +764,8 @@ def _cmd_fig4(args) -> int:
 def MakeParser() -> argparse.ArgumentParser:
     from drake_insert.systems.pim.factory import POLICY_NAMES
 
-    parser = _Parser(prog="drake-insert", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = OneLineArgumentParser(prog="drake-insert", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineArgumentParser)
 
     simulate = sub.add_parser("simulate", help="simulate one insertion episode and print its report")
     _add_scenario_arguments(simulate)
@@ -879,7 +872,7 @@ def MakeParser() -> argparse.ArgumentParser:
     episodes.set_defaults(run=_cmd_episodes)
 
     log = sub.add_parser("log", help="read episode logs (MCAP) written with --log")
-    log_sub = log.add_subparsers(dest="log_command", required=True, parser_class=_Parser)
+    log_sub = log.add_subparsers(dest="log_command", required=True, parser_class=OneLineArgumentParser)
     log_summary = log_sub.add_parser("summary", help="topics, counts, duration, peak force and SIA timeline of a log")
     log_summary.add_argument("path", metavar="LOG.mcap")
     log_summary.add_argument("--json", metavar="OUT.json", help="write the summary as JSON")

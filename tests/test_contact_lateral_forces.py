@@ -40,11 +40,23 @@ def test_a_lateral_force_that_follows_the_offset_correlates_and_a_constant_one_d
     assert rows["8"]["corr_fx_offset_x"] != rows["8"]["corr_fx_offset_x"]  # nan: nothing varies
 
 
-def test_a_file_without_collisions_is_one_line_and_exit_2(tmp_path):
+@pytest.mark.parametrize(
+    "content, named",
+    [
+        ({"summary": {}}, "collisions"),
+        ({"collisions": [_collision(1, float("nan"), 0.0, 0.0, 0.0)]}, "collision 0"),
+        ({"collisions": [dict(_collision(1, 0.1, 0.0, 0.0, 0.0), normal_force_N=float("inf"))]}, "collision 0"),
+    ],
+)
+def test_a_bad_file_is_one_line_and_exit_2(tmp_path, content, named):
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"summary": {}}))
+    bad.write_text(json.dumps(content))
+    out = tmp_path / "out.json"
     run = subprocess.run(
-        [sys.executable, str(ROOT / "tools" / "contact_lateral_forces.py"), str(bad)], capture_output=True, text=True
+        [sys.executable, str(ROOT / "tools" / "contact_lateral_forces.py"), str(bad), "--json", str(out)],
+        capture_output=True,
+        text=True,
     )
     assert run.returncode == 2
-    assert run.stderr.strip().count("\n") == 0 and "collisions" in run.stderr
+    assert run.stderr.strip().count("\n") == 0 and named in run.stderr
+    assert not out.exists()

@@ -8,21 +8,24 @@ lateral forces carry nothing beyond the centre of pressure that PIM conditions o
     python tools/contact_lateral_forces.py docs/figures/contact_cop_calibration_hydroelastic.json [--json OUT.json]
 """
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
+
+from drake_insert.common.arguments import OneLineArgumentParser
 
 
 def LateralForceRows(collisions: list[dict]) -> dict[str, dict]:
     """Per touching-pin count (and "all"): collisions, mean and s.d. of F_x / F_z and
     F_y / F_z, and their correlations with the tip offset's x and y (mm)."""
     groups: dict[str, list[tuple[float, float, float, float]]] = {}
-    for c in collisions:
+    for i, c in enumerate(collisions):
         if c.get("rejected") or not c.get("wrench"):
             continue
         f = np.asarray(c["wrench"][:3], float)  # the force, then the moment
+        if not (np.all(np.isfinite(f)) and np.isfinite(c["normal_force_N"]) and c["normal_force_N"] > 0):
+            raise ValueError(f"collision {i}: expected a finite wrench and normal_force_N > 0")
         offset_mm = 1e3 * (np.asarray(c["xy_m"], float) - np.asarray(c["board_error_m"], float))
         row = (f[0] / c["normal_force_N"], f[1] / c["normal_force_N"], *offset_mm)
         groups.setdefault(str(c["touching"]), []).append(row)
@@ -52,7 +55,7 @@ def LateralForceRows(collisions: list[dict]) -> dict[str, dict]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("calibration", help="a tools/calibrate_contact_cop.py JSON")
     parser.add_argument("--json", help="write the rows as JSON")
     args = parser.parse_args()
@@ -60,11 +63,13 @@ def main() -> None:
     try:
         collisions = json.loads(path.read_text())["collisions"]
     except (OSError, ValueError, KeyError, TypeError) as err:
-        expected = "expected a calibrate_contact_cop.py JSON with 'collisions'"
-        parser.exit(2, f"error: {path}: {expected} ({type(err).__name__}: {err})\n")
-    rows = LateralForceRows(collisions)
+        parser.error(f"{path}: expected a calibrate_contact_cop.py JSON with 'collisions' ({type(err).__name__}: {err})")
+    try:
+        rows = LateralForceRows(collisions)
+    except (ValueError, KeyError, TypeError, IndexError) as err:
+        parser.error(f"{path}: {err}")
     if not rows:
-        parser.exit(2, f"error: {path}: no collision with a wrench\n")
+        parser.error(f"{path}: no collision with a wrench")
     header = ("touching pins", "collisions", "F_x / F_z mean (s.d.)", "F_y / F_z mean (s.d.)")
     header += ("corr F_x, offset x / y", "corr F_y, offset x / y")
     print("| " + " | ".join(header) + " |")

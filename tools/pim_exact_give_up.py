@@ -33,11 +33,9 @@ multiset of patterns (binary: on the number of failures), so histories are cache
 (drawing tasks until N are found); the non-insertable columns then come from those N.
 """
 
-import argparse
 import dataclasses
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -45,6 +43,7 @@ import numpy as np
 import scipy.stats
 
 from drake_insert.cell.components import tolerance_m
+from drake_insert.common.arguments import OneLineArgumentParser
 from drake_insert.common.files import WriteAtomically
 from drake_insert.common.validation import ScenarioError
 from drake_insert.episode.tasks import SampleTasks, Task
@@ -359,13 +358,8 @@ def BayesFactorByFailures(rows: list[dict]) -> list[dict]:
     return out
 
 
-def _Fail(message: str) -> None:
-    print(f"error: {message}", file=sys.stderr)
-    sys.exit(2)
-
-
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--observation", default="which_pins", help="which_pins or binary")
     parser.add_argument("--scenario", default=None, help="scenario YAML (default: scenarios/paper_cell.yaml)")
     parser.add_argument("--set", nargs="*", default=[])
@@ -378,18 +372,18 @@ def main() -> None:
     parser.add_argument("--json", metavar="OUT.json")
     args = parser.parse_args()
     if args.observation not in OBSERVATIONS:
-        _Fail(f"--observation: expected one of {', '.join(OBSERVATIONS)}, got {args.observation!r}")
+        parser.error(f"--observation: expected one of {', '.join(OBSERVATIONS)}, got {args.observation!r}")
     if args.tasks < 0 or args.non_insertable_only < 0 or args.tasks + args.non_insertable_only < 1:
-        _Fail("--tasks, --non-insertable-only: expected integers >= 0, at least one of them >= 1")
+        parser.error("--tasks, --non-insertable-only: expected integers >= 0, at least one of them >= 1")
     if args.bank_insertable < 1000 or args.bank_non_insertable < 100:
-        _Fail("--bank-insertable, --bank-non-insertable: expected integers >= 1000 and >= 100")
+        parser.error("--bank-insertable, --bank-non-insertable: expected integers >= 1000 and >= 100")
     try:
         scenario = LoadScenario(args.scenario, args.set)
     except ScenarioError as e:
-        _Fail(str(e))
+        parser.error(str(e))
     model = TolerancePosterior.FromConfig(scenario.pim, scenario.component, scenario.board, scenario.defects).model
     if not model.exchangeable or model.dof > 0:
-        _Fail("scenario: expected exchangeable pins (one tolerance, every pin bendable, no yaw) and a Gaussian prior")
+        parser.error("scenario: expected exchangeable pins (one tolerance, every pin bendable, no yaw) and a Gaussian prior")
     delta = float(tolerance_m(scenario.component, scenario.board))
     start = time.perf_counter()
     bank = Bank(model, args.bank_insertable, args.bank_non_insertable, args.bank_seed)

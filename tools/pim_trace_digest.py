@@ -9,7 +9,6 @@ pim-bench's (seed, task i, wrench noise of the stream (seed, i)).
     PYTHONPATH=/tmp/pim_before .venv/bin/python /tmp/pim_before/tools/pim_trace_digest.py ...  # another tree
 """
 
-import argparse
 import dataclasses
 import hashlib
 import sys
@@ -18,6 +17,7 @@ import numpy as np
 
 from drake_insert.cell.components import pin_tolerances_m
 from drake_insert.cell.parts import PartFootprint, PartNames
+from drake_insert.common.arguments import OneLineArgumentParser
 from drake_insert.common.validation import ScenarioError
 from drake_insert.episode.tasks import RunTask, SampleTasks, TaskWrenchModel
 from drake_insert.scenario import LoadScenario
@@ -26,7 +26,7 @@ from drake_insert.systems.pim.factory import MakePolicy
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", type=int, default=60)
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--part", default=None, help="a library part (drake-insert parts)")

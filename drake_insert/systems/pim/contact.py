@@ -129,15 +129,6 @@ def _GuideCdf(guide: np.ndarray) -> np.ndarray:
     return cdf
 
 
-@functools.lru_cache(maxsize=64)
-def _GuideScale_m(pin_xy_bytes: bytes, shape: tuple[int, ...]) -> float:
-    """Half the smallest spacing of the nominal pins (given as bytes, so memoized: a part's
-    pins do not change), the guided move's Gaussian scale; 1 mm for a single pin."""
-    P = np.frombuffer(pin_xy_bytes).reshape(shape)
-    gaps = np.linalg.norm(P[:, None] - P[None], axis=-1)
-    return 0.5 * float(np.min(gaps[gaps > 0], initial=2e-3))
-
-
 def _AtLeastTwo(rows: np.ndarray) -> np.ndarray:
     """rows, with its one row twice when there is only one (see ContactPosterior._log_lik)."""
     return np.repeat(rows, 2) if len(rows) == 1 else rows
@@ -1003,6 +994,14 @@ class ContactPosterior(TolerancePosterior):
         heights = self.tip_height_m is not None and bool(np.any(self.tip_height_m))
         return _CopTerms(seen, len(seen) == len(observations), cop, base_var, self.footprint_area_m2, heights)
 
+    @functools.cached_property
+    def _guide_scale_m(self) -> float:
+        """Half the smallest spacing of the nominal pins, the guided move's Gaussian scale
+        (1 mm for a single pin); once per posterior, its pins do not change."""
+        P = np.asarray(self.nominal_pin_xy_m, float)
+        gaps = np.linalg.norm(P[:, None] - P[None], axis=-1)
+        return 0.5 * float(np.min(gaps[gaps > 0], initial=2e-3))
+
     def _guide_pins(self) -> np.ndarray | None:
         """(K,) probabilities of the pins a guided move bends: by the distance of their
         nominal tips from the observed CoPs (a Gaussian of half the smallest pin spacing),
@@ -1011,7 +1010,7 @@ class ContactPosterior(TolerancePosterior):
         if not cops:
             return None
         P = self.nominal_pin_xy_m
-        scale = _GuideScale_m(np.asarray(P, float).tobytes(), P.shape)
+        scale = self._guide_scale_m
         d2 = np.sum((np.array(cops)[:, None, :] - P[None]) ** 2, axis=-1)  # (F', K)
         w = np.exp(-0.5 * (d2 - d2.min(axis=1, keepdims=True)) / scale**2)
         if self.model.bendable is not None:  # a peg is never bent: the guide bends pins only
